@@ -1,0 +1,514 @@
+"""The smoothing interpreter: walks a jaxpr and replaces every primitive by a (mean, variance) rule.
+
+Each equation is handled in one of four ways:
+1. every input exact -> the original primitive is bound (the symbolic-zero fast path);
+2. control flow or a call -> its handler (`_rules/control.py`), which interprets the body inline;
+3. structural or linear in the operand pattern -> the exact rule, not a node;
+4. otherwise the equation is a *node*: the policy picks a family, and that family's rule runs
+   (static policy), or every applicable family runs and the genome selects (dynamic policy).
+
+Node ids are paths: the equation's position in the jaxpr, through every nested sub-jaxpr, plus the
+primitive name (`"7/jit/3:sin"`). They do not depend on shapes or on the order of tracing, so
+they are stable for a given function, input structure and JAX version.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import zlib
+from typing import Any, Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from . import _compat
+from ._errors import CUSTOM_RULE_HINT, IntegerSmoothingError, UnsupportedPrimitiveError
+from ._policy import (
+    CORRELATIONS,
+    FALLBACK_FAMILY,
+    FAMILIES,
+    FAMILY_INDEX,
+    MAX_SAMPLES,
+    QUADRATURE_ORDER_FOR_COUNT,
+    SAMPLE_COUNTS,
+    Gene,
+    Policy,
+)
+from ._registry import PrimitiveRule, control_handler, families_for, lookup, supported_primitives
+from ._values import Random, is_random, mean_of
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeInfo:
+    """One node of a smoothed program, as `smoothjax.nodes` lists it.
+
+    - `index`: the node's row in a genome.
+    - `path`: the stable id (position in the inlined program and primitive name).
+    - `primitive`: the primitive's name.
+    - `families`: the approximation families that apply to it.
+    - `source`: the user's `file:line (function)` that created it.
+    - `shape`, `dtype`: of its (first) output.
+    - `inputs`: indices of the nodes whose outputs feed it (through non-node operations).
+    """
+
+    index: int
+    path: str
+    primitive: str
+    families: tuple[str, ...]
+    source: str
+    shape: tuple[int, ...]
+    dtype: str
+    inputs: tuple[int, ...] = ()
+
+    @property
+    def id(self) -> str:
+        return f"n{self.index}:{self.primitive}@{self.source.split(' ')[0].split('/')[-1]}"
+
+
+def _uid(path: str, k: int = 0) -> int:
+    return zlib.crc32(f"{path}#{k}".encode()) & 0x7FFFFFFF
+
+
+def bind(eqn: Any, args: Sequence[Any]) -> list[Any]:
+    out = eqn.primitive.bind(*args, **eqn.params)
+    return list(out) if eqn.primitive.multiple_results else [out]
+
+
+def _out_avals(eqn: Any) -> list[Any]:
+    return [v.aval for v in eqn.outvars]
+
+
+def _float_dtype(values: Sequence[Any]) -> Any:
+    for v in values:
+        if is_random(v):
+            return jnp.result_type(v.mean)
+    return jnp.result_type(float)
+
+
+class Interpreter:
+    """Runs one smoothed trace. Holds the policy, the PRNG key and the node bookkeeping."""
+
+    def __init__(
+        self,
+        policy: Policy,
+        key: Any,
+        *,
+        num_directions: int = 0,
+        track_lin: bool = False,
+        record: bool = False,
+    ):
+        self.policy = policy
+        self.key = key
+        self.dynamic = not policy.is_static
+        self.num_directions = num_directions
+        self.track_lin = track_lin
+        self.recorded: dict[str, NodeInfo] | None = {} if record else None
+        self.producer: dict[int, int] = {}  # id(Random) -> producing node index (for records)
+        self.visited: set[str] = set()
+
+    # -- walking ----------------------------------------------------------------------------
+    def eval_jaxpr(self, jaxpr_like: Any, args: Sequence[Any], path: tuple[str, ...]) -> list:
+        jaxpr, consts = _compat.open_jaxpr(jaxpr_like)
+        env: dict[Any, Any] = {}
+
+        def read(atom):
+            return atom.val if _compat.is_literal(atom) else env[atom]
+
+        constvars = _compat.jaxpr_constvars(jaxpr)
+        invars = _compat.jaxpr_invars(jaxpr)
+        if len(consts) == len(constvars):
+            env.update(zip(constvars, consts))
+            if len(args) != len(invars):
+                raise ValueError(f"jaxpr expects {len(invars)} inputs, got {len(args)}")
+            env.update(zip(invars, args))
+        else:  # an open jaxpr whose constvars come first among the arguments
+            env.update(zip(constvars + invars, args, strict=True))
+        for index, eqn in enumerate(jaxpr.eqns):
+            invals = [read(atom) for atom in eqn.invars]
+            outvals = self.eval_eqn(eqn, invals, path + (str(index),))
+            for var, val in zip(eqn.outvars, outvals, strict=True):
+                if not _compat.is_dropvar(var):
+                    env[var] = val
+        return [read(atom) for atom in jaxpr.outvars]
+
+    def eval_eqn(self, eqn: Any, invals: list, path: tuple[str, ...]) -> list:
+        if not any(is_random(v) for v in invals):
+            return bind(eqn, invals)
+        name = _compat.canonical_name(eqn.primitive)
+        handler = control_handler(name)
+        if handler is not None:
+            return handler(self, eqn, invals, path)
+        entry = lookup(name)
+        if entry is None or not (entry.structural or entry.linear or entry.families):
+            raise UnsupportedPrimitiveError(
+                f"smoothjax has no smoothing rule for the primitive `{name}` "
+                f"(at {_compat.user_source(eqn)}). Supported primitives: "
+                f"{', '.join(supported_primitives())}. Give the enclosing function its own rule "
+                "with `@smoothjax.custom_smooth`, or make its inputs exact."
+            )
+        if entry.structural:
+            return self.apply_structural(entry, eqn, invals, path)
+        if entry.linear is not None:
+            moments = entry.linear(*invals, **eqn.params)
+            if moments is not None:
+                return self.wrap_linear(eqn, invals, moments, path)
+        if not entry.families:
+            raise UnsupportedPrimitiveError(
+                f"`{name}` is supported only when it is linear in its random operands "
+                f"(at {_compat.user_source(eqn)})"
+            )
+        return self.apply_node(entry, eqn, invals, path)
+
+    # -- non-node equations -----------------------------------------------------------------
+    def apply_structural(
+        self, entry: PrimitiveRule, eqn: Any, invals: list, path: tuple[str, ...]
+    ) -> list:
+        count = len(invals)
+        data = set(entry.data_operands(count) if entry.data_operands else range(count))
+        for i, v in enumerate(invals):
+            if is_random(v) and i not in data:
+                raise IntegerSmoothingError(
+                    f"a smoothed value is used as an index or a shape operand of `{entry.name}` "
+                    f"(at {_compat.user_source(eqn)}). {CUSTOM_RULE_HINT}"
+                )
+        means = [mean_of(v) for v in invals]
+        fdt = _float_dtype(invals)
+        variances = [
+            (v.var if is_random(v) else jnp.zeros(jnp.shape(v), fdt)) if i in data else v
+            for i, v in enumerate(invals)
+        ]
+        out_means = bind(eqn, means)
+        out_vars = bind(eqn, variances)
+        return self.wrap_linear(eqn, invals, list(zip(out_means, out_vars)), path, data=data)
+
+    def wrap_linear(
+        self,
+        eqn: Any,
+        invals: list,
+        moments: list,
+        path: tuple[str, ...],
+        data: set[int] | None = None,
+    ) -> list:
+        """Random outputs of an exact (non-node) rule; samples and linearisation propagate."""
+        avals = _out_avals(eqn)
+        samples, mc_n = self.propagate_samples(eqn, invals, data)
+        lins = self.propagate_lin(eqn, invals) if self.track_lin else [None] * len(avals)
+        outs = []
+        for k, ((mean, var), aval) in enumerate(zip(moments, avals, strict=True)):
+            outs.append(
+                Random(
+                    jnp.asarray(mean),
+                    jnp.asarray(var),
+                    dtype=aval.dtype,
+                    samples=None if samples is None else samples[k],
+                    mc_n=mc_n,
+                    uid=_uid("/".join(path), k),
+                    lin=lins[k],
+                )
+            )
+        self._note_producers(eqn, invals, outs, None)
+        return outs
+
+    def propagate_samples(self, eqn: Any, invals: list, data: set[int] | None):
+        """Apply a non-node primitive to the Monte Carlo samples of its random inputs, if they
+        all carry samples of one group."""
+        randoms = [v for i, v in enumerate(invals) if is_random(v) and (data is None or i in data)]
+        if not randoms or any(v.samples is None for v in randoms):
+            return None, None
+        counts = [v.mc_n for v in randoms]
+        if self.dynamic:
+            mc_n = counts[0]
+            for other in counts[1:]:
+                mc_n = jnp.where(other == mc_n, mc_n, 0)
+        else:
+            if any(c != counts[0] for c in counts):
+                return None, None
+            mc_n = counts[0]
+        args = [v.samples if is_random(v) else v for v in invals]
+        axes = [0 if is_random(v) and v.samples is not None else None for v in invals]
+        # A random operand outside the data operands has been rejected above.
+        out = jax.vmap(lambda *a: bind(eqn, a), in_axes=axes)(*args)
+        return out, mc_n
+
+    def propagate_lin(self, eqn: Any, invals: list) -> list:
+        """The unsmoothed program's value and sigma-weighted tangents, pushed through `eqn`."""
+        primals = [self.primal_of(v) for v in invals]
+        out_primals = bind(eqn, primals)
+        diff = [
+            i
+            for i, v in enumerate(invals)
+            if is_random(v) and v.lin is not None and v.lin[1] is not None
+            and jnp.issubdtype(jnp.result_type(primals[i]), jnp.floating)
+        ]
+        float_out = [
+            k for k, p in enumerate(out_primals) if jnp.issubdtype(jnp.result_type(p), jnp.floating)
+        ]
+        if not diff or not float_out:
+            return [(p, None) for p in out_primals]
+
+        def fn(*xs):
+            args = list(primals)
+            for i, x in zip(diff, xs):
+                args[i] = x
+            outs = bind(eqn, args)
+            return [outs[k] for k in float_out]
+
+        def one_direction(*tangents):
+            return jax.jvp(fn, [primals[i] for i in diff], list(tangents))[1]
+
+        tangents = jax.vmap(one_direction)(*[invals[i].lin[1] for i in diff])
+        result = [(p, None) for p in out_primals]
+        for k, t in zip(float_out, tangents):
+            result[k] = (out_primals[k], t)
+        return result
+
+    def primal_of(self, value: Any) -> Any:
+        if not is_random(value):
+            return value
+        lin = value.lin
+        if lin is not None:
+            return lin[0]
+        return value.mean.astype(value.dtype) if value.is_bool else value.mean
+
+    # -- nodes ------------------------------------------------------------------------------
+    def apply_node(self, entry: PrimitiveRule, eqn: Any, invals: list, path: tuple[str, ...]):
+        rules = families_for(entry, invals)
+        node = Node(self, eqn, path, entry, tuple(rules), invals)
+        outs = node.evaluate(rules, invals)
+        if self.track_lin:
+            for out, lin in zip(outs, self.propagate_lin(eqn, invals)):
+                out._lin = lin
+        self._note_producers(eqn, invals, outs, node.index)
+        return outs
+
+    def make_node_info(self, node: "Node", invals: list) -> None:
+        if self.recorded is None or node.path in self.recorded:
+            return
+        aval = _out_avals(node.eqn)[0]
+        inputs = sorted(
+            {self.producer[id(v)] for v in invals if is_random(v) and id(v) in self.producer}
+        )
+        self.recorded[node.path] = NodeInfo(
+            index=len(self.recorded),
+            path=node.path,
+            primitive=node.name,
+            families=node.families,
+            source=_compat.user_source_short(node.eqn),
+            shape=tuple(aval.shape),
+            dtype=str(aval.dtype),
+            inputs=tuple(inputs),
+        )
+
+    def _note_producers(self, eqn, invals, outs, node_index) -> None:
+        if self.recorded is None:
+            return
+        if node_index is None:  # non-node: pass the producers of the inputs through
+            sources = [self.producer[id(v)] for v in invals if is_random(v) and id(v) in self.producer]
+            if not sources:
+                return
+            node_index = sources[0]
+        for out in outs:
+            if is_random(out):
+                self.producer[id(out)] = node_index
+
+
+def _select(index: Any, options: Sequence[Any]) -> Any:
+    """Pick options[index] for a traced integer index (lax.select_n broadcasts a scalar index)."""
+    if len(options) == 1:
+        return options[0]
+    options = jnp.broadcast_arrays(*options)
+    return lax.select_n(jnp.clip(index, 0, len(options) - 1).astype(jnp.int32), *options)
+
+
+class Node:
+    """One node being evaluated: its gene, and the services its family rules need."""
+
+    def __init__(self, interp: Interpreter, eqn: Any, path: tuple[str, ...], entry, families, invals):
+        self.interp = interp
+        self.eqn = eqn
+        self.entry = entry
+        self.name = entry.name
+        self.params = eqn.params
+        self.path = "/".join(path) + ":" + self.name
+        self.families = families
+        self.gene: Gene = interp.policy.gene(self.path)
+        interp.make_node_info(self, invals)
+        self.index = interp.recorded[self.path].index if interp.recorded is not None else None
+        interp.visited.add(self.path)
+        self.avals = _out_avals(eqn)
+
+    @property
+    def dynamic(self) -> bool:
+        return not self.gene.is_static
+
+    # -- plain evaluation -------------------------------------------------------------------
+    def bind(self, *args: Any) -> list[Any]:
+        return bind(self.eqn, args)
+
+    def source(self) -> str:
+        return _compat.user_source(self.eqn)
+
+    # -- family dispatch --------------------------------------------------------------------
+    def evaluate(self, rules: dict[str, Callable], invals: list) -> list:
+        if not self.dynamic:
+            family = FAMILIES[self.gene.family]
+            if family not in rules:
+                family = FALLBACK_FAMILY
+            self.family = family
+            return rules[family](self, *invals, **self.params)
+        self.family = None
+        results = {name: rule(self, *invals, **self.params) for name, rule in rules.items()}
+        names = list(results)
+        # Global family index -> position among this node's families (unsupported -> fallback).
+        table = np.array(
+            [names.index(f) if f in names else names.index(FALLBACK_FAMILY) for f in FAMILIES],
+            np.int32,
+        )
+        local = jnp.asarray(table)[self.gene.family]
+        outs = []
+        for k in range(len(self.avals)):
+            options = [results[name][k] for name in names]
+            mean = _select(local, [o.mean for o in options])
+            var = _select(local, [o.var for o in options])
+            mc = results.get("mc")
+            samples = mc[k].samples if mc is not None else None
+            is_mc = self.gene.family == FAMILY_INDEX["mc"]
+            mc_n = jnp.where(is_mc, self.n, 0) if mc is not None else None
+            outs.append(self.output(mean, var, k, samples=samples, mc_n=mc_n))
+        return outs
+
+    def output(self, mean: Any, var: Any, k: int = 0, *, samples=None, mc_n=None) -> Random:
+        """A Random for output `k`, cast and broadcast to the output's shape."""
+        aval = self.avals[k]
+        fdt = aval.dtype if jnp.issubdtype(aval.dtype, jnp.inexact) else self.float_dtype
+        mean = jnp.broadcast_to(jnp.asarray(mean, fdt), aval.shape)
+        var = jnp.broadcast_to(jnp.maximum(jnp.asarray(var, fdt), 0), aval.shape)
+        return Random(
+            mean, var, dtype=aval.dtype, samples=samples, mc_n=mc_n, uid=_uid(self.path, k)
+        )
+
+    @property
+    def float_dtype(self) -> Any:
+        for v in self.eqn.invars:
+            dt = v.aval.dtype
+            if jnp.issubdtype(dt, jnp.floating):
+                return dt
+        return jnp.result_type(float)
+
+    # -- correlation ------------------------------------------------------------------------
+    def rho(self, a: Any, b: Any) -> Any:
+        """Correlation coefficient of two random operands under this node's correlation mode.
+
+        Structurally identical operands always get 1.
+        """
+        if a is b:
+            return 1.0
+        if not self.dynamic:
+            mode = CORRELATIONS[self.gene.correlation]
+            if mode == "zero":
+                return 0.0
+            if mode == "constant":
+                return self.interp.policy.rho_constant(self.path)
+            return self.affine_rho(a, b)
+        options = [
+            jnp.zeros(()),
+            jnp.asarray(self.interp.policy.rho_constant(self.path)),
+            self.affine_rho(a, b),
+        ]
+        return _select(self.gene.correlation, options)
+
+    def affine_rho(self, a: Random, b: Random) -> Any:
+        """D5: rho = sum_i a_i b_i s_i^2 / sqrt(sum a_i^2 s_i^2 * sum b_i^2 s_i^2), tangents
+        already carrying the sigmas; 0 (never NaN) where a denominator vanishes."""
+        ta = a.lin[1] if a.lin is not None else None
+        tb = b.lin[1] if b.lin is not None else None
+        if ta is None or tb is None:
+            return jnp.zeros(())
+        num = jnp.sum(ta * tb, axis=0)
+        den2 = jnp.sum(ta * ta, axis=0) * jnp.sum(tb * tb, axis=0)
+        ok = den2 > 0
+        rho = num / jnp.sqrt(jnp.where(ok, den2, 1.0))
+        return jnp.clip(jnp.where(ok, rho, 0.0), -1.0, 1.0)
+
+    # -- Monte Carlo ------------------------------------------------------------------------
+    @property
+    def slots(self) -> int:
+        """How many sample slots the arrays have: n (static) or the maximum (dynamic)."""
+        return SAMPLE_COUNTS[self.gene.count] if not self.dynamic else MAX_SAMPLES
+
+    @property
+    def n(self) -> Any:
+        if not self.dynamic:
+            return SAMPLE_COUNTS[self.gene.count]
+        return jnp.asarray(SAMPLE_COUNTS, jnp.int32)[self.gene.count]
+
+    def samples_of(self, value: Random) -> Any:
+        """Samples of a random input: its group's samples when it comes from a Monte Carlo node
+        with the same count (connected nodes share samples), fresh draws otherwise."""
+        slots = self.slots
+        fresh = fresh_samples(self.interp.key, value, slots)
+        if value.samples is None:
+            return fresh
+        if not self.dynamic and not isinstance(value.mc_n, jax.core.Tracer):
+            if value.mc_n == self.n and value.samples.shape[0] == slots:
+                return value.samples
+            return fresh
+        if value.samples.shape[0] != slots:
+            return fresh
+        same = value.mc_n == self.n
+        return jnp.where(same, value.samples, fresh)
+
+    def sample_reduce(self, samples: Any) -> tuple[Any, Any]:
+        """(mean, biased variance) over the first n sample slots."""
+        samples = samples.astype(self.float_dtype) if samples.dtype == bool else samples
+        if not jnp.issubdtype(samples.dtype, jnp.floating):
+            samples = samples.astype(self.float_dtype)
+        if not self.dynamic:
+            mean = jnp.mean(samples, axis=0)
+            var = jnp.mean(jnp.square(samples - mean), axis=0)
+            return mean, var
+        shape = (MAX_SAMPLES,) + (1,) * (samples.ndim - 1)
+        mask = (jnp.arange(MAX_SAMPLES) < self.n).reshape(shape).astype(samples.dtype)
+        count = self.n.astype(samples.dtype)
+        mean = jnp.sum(samples * mask, axis=0) / count
+        var = jnp.sum(jnp.square((samples - mean) * mask), axis=0) / count
+        return mean, var
+
+    # -- quadrature -------------------------------------------------------------------------
+    @property
+    def quadrature_order(self) -> int | None:
+        """The Gauss-Hermite order (static), or None for a dynamic gene (rules try each)."""
+        if self.dynamic:
+            return None
+        return QUADRATURE_ORDER_FOR_COUNT[self.gene.count]
+
+    def select_by_count(self, by_order: dict[int, Any]) -> Any:
+        """Pick the per-order results of a dynamic quadrature rule by the count gene."""
+        orders = sorted(by_order)
+        table = jnp.asarray([orders.index(k) for k in QUADRATURE_ORDER_FOR_COUNT], jnp.int32)
+        return _select(table[self.gene.count], [by_order[k] for k in orders])
+
+
+def fresh_samples(key: Any, value: Random, slots: int) -> Any:
+    """`slots` independent draws from a random value's fitted distribution: a Gaussian for a real
+    value, a Bernoulli for a boolean. Draw i uses `fold_in(fold_in(key, uid), i)`, so the first n
+    draws do not depend on how many slots there are (static and dynamic paths agree)."""
+    cache_key = ("fresh", slots)
+    if cache_key in value.cache:
+        return value.cache[cache_key]
+    base = jax.random.fold_in(key, value.uid)
+    fdt = jnp.result_type(value.mean)
+    z = jnp.stack(
+        [jax.random.normal(jax.random.fold_in(base, i), value.shape, fdt) for i in range(slots)]
+    )
+    if value.is_bool:
+        p = value.mean
+        u = 0.5 * jax.scipy.special.erfc(-z / np.sqrt(2.0))
+        draws = (u < p).astype(value.dtype)
+    else:
+        draws = value.mean + jnp.sqrt(value.var) * z
+        draws = draws.astype(value.dtype)
+    value.cache[cache_key] = draws
+    return draws

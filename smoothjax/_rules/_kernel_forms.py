@@ -1,0 +1,522 @@
+"""Compact-kernel smoothing: the box kernel U[mu - r, mu + r] (r = sqrt(3) sigma) and the tent
+kernel on [mu - w, mu + w] (w = sqrt(6) sigma), both with the variance of the Gaussian they stand
+in for.
+
+Functions with a singular or undefined point (1/x, log, sqrt and fractional powers, tan) use the
+distance-to-singularity truncation of the paper's section 4.6: the half-width is capped at
+lambda d (lambda = 1/2, d = distance from mu to the nearest singular point), so the kernel never
+reaches the singularity. With the cap, f is analytic on a neighbourhood twice as wide as the
+kernel, and Gauss-Legendre quadrature over the kernel converges geometrically (8 nodes give about
+1e-9 relative error at the worst ratio); it is used in place of the antiderivative differences,
+which cancel catastrophically for narrow kernels.
+
+Every function returns `(mean, var)`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import jax.numpy as jnp
+import numpy as np
+
+from .._math import SQRT3, SQRT6, legendre_nodes
+from . import _series
+
+LAMBDA = 0.5
+_GL_ORDER = 8
+
+
+def small_width(dtype: Any) -> float:
+    """Below this half-width (relative to the function's scale) the Taylor series is used."""
+    return 0.1 if jnp.finfo(dtype).bits <= 32 else 1e-3
+
+
+def _box_nodes(dtype):
+    x, w = legendre_nodes(_GL_ORDER)
+    return jnp.asarray(2.0 * x - 1.0, dtype), jnp.asarray(w, dtype)
+
+
+def _tent_nodes(dtype):
+    # The tent density (1 - |t|) on [-1, 1]: Gauss-Legendre on each half, weighted by the density.
+    x, w = legendre_nodes(_GL_ORDER)
+    t = np.concatenate([-x[::-1], x])
+    weights = np.concatenate([w[::-1], w]) * (1.0 - np.abs(t))
+    return jnp.asarray(t, dtype), jnp.asarray(weights / weights.sum(), dtype)
+
+
+def _quadrature(f, mu, half_width, nodes):
+    t, w = nodes
+    shape = (-1,) + (1,) * jnp.ndim(mu)
+    values = f(mu + half_width * t.reshape(shape))
+    wr = w.reshape(shape)
+    mean = jnp.sum(wr * values, axis=0)
+    var = jnp.sum(wr * jnp.square(values - mean), axis=0)
+    return mean, var
+
+
+def truncated_box(f: Callable, mu, v, distance, lam: float = LAMBDA):
+    """Box kernel with half-width min(sqrt(3) sigma, lam d): at d = 0 it is f(mu), never NaN
+    where f(mu) is defined."""
+    r = jnp.minimum(SQRT3 * jnp.sqrt(v), lam * distance)
+    return _quadrature(f, mu, r, _box_nodes(jnp.result_type(mu)))
+
+
+def truncated_tent(f: Callable, mu, v, distance, lam: float = LAMBDA):
+    w = jnp.minimum(SQRT6 * jnp.sqrt(v), lam * distance)
+    return _quadrature(f, mu, w, _tent_nodes(jnp.result_type(mu)))
+
+
+# Distances to the nearest singular or undefined point.
+def distance_positive(mu):
+    """For functions defined on x > 0 (log, sqrt, fractional powers)."""
+    return jnp.maximum(mu, 0.0)
+
+
+def distance_zero(mu):
+    """For functions singular at 0 on both sides (1/x, x^-n, cbrt's derivative)."""
+    return jnp.abs(mu)
+
+
+def distance_tan_pole(mu):
+    u = (mu - 0.5 * np.pi) / np.pi
+    return np.pi * jnp.abs(u - jnp.round(u))
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed forms for analytic functions (no truncation), with the series for narrow kernels.
+
+
+def _with_series(closed, f, mu, width, kernel, scale=1.0):
+    """Use the closed form, or the Taylor series where width < threshold * scale."""
+    small = width < small_width(jnp.result_type(mu)) * scale
+    safe_width = jnp.where(small, 1.0, width)
+    mean_c, var_c = closed(mu, safe_width)
+    mean_s, var_s = _series.series_moments(f, mu, width, kernel)
+    return jnp.where(small, mean_s, mean_c), jnp.maximum(jnp.where(small, var_s, var_c), 0.0)
+
+
+def _sinc(x):
+    return jnp.sinc(x / np.pi)
+
+
+def box_sin(mu, v):
+    def closed(m, r):
+        mean = jnp.sin(m) * _sinc(r)
+        second = 0.5 - 0.5 * jnp.cos(2.0 * m) * _sinc(2.0 * r)
+        return mean, second - jnp.square(mean)
+
+    return _with_series(closed, jnp.sin, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+
+
+def box_cos(mu, v):
+    def closed(m, r):
+        mean = jnp.cos(m) * _sinc(r)
+        second = 0.5 + 0.5 * jnp.cos(2.0 * m) * _sinc(2.0 * r)
+        return mean, second - jnp.square(mean)
+
+    return _with_series(closed, jnp.cos, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+
+
+def tent_sin(mu, v):
+    def closed(m, w):
+        mean = jnp.sin(m) * jnp.square(_sinc(0.5 * w))
+        second = 0.5 - 0.5 * jnp.cos(2.0 * m) * jnp.square(_sinc(w))
+        return mean, second - jnp.square(mean)
+
+    return _with_series(closed, jnp.sin, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+
+
+def tent_cos(mu, v):
+    def closed(m, w):
+        mean = jnp.cos(m) * jnp.square(_sinc(0.5 * w))
+        second = 0.5 + 0.5 * jnp.cos(2.0 * m) * jnp.square(_sinc(w))
+        return mean, second - jnp.square(mean)
+
+    return _with_series(closed, jnp.cos, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+
+
+def _shr(x):
+    """sinh(x) / x."""
+    small = jnp.abs(x) < 1e-3
+    xs = jnp.where(small, 1.0, x)
+    return jnp.where(small, 1.0 + jnp.square(x) / 6.0, jnp.sinh(xs) / xs)
+
+
+def box_exp(mu, v):
+    def closed(m, r):
+        mean = jnp.exp(m) * _shr(r)
+        var = jnp.exp(2.0 * m) * (_shr(2.0 * r) - jnp.square(_shr(r)))
+        return mean, var
+
+    return _with_series(closed, jnp.exp, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+
+
+def tent_exp(mu, v):
+    def closed(m, w):
+        mean = jnp.exp(m) * jnp.square(_shr(0.5 * w))
+        var = jnp.exp(2.0 * m) * (jnp.square(_shr(w)) - jnp.square(_shr(0.5 * w)) ** 2)
+        return mean, var
+
+    return _with_series(closed, jnp.exp, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+
+
+def _kernel_hyperbolic(fn, factor):
+    """sinh / cosh under a kernel whose transform at frequency i is `factor(width)`."""
+
+    def closed(m, width):
+        mean = fn(m) * factor(width)
+        cosh2 = jnp.cosh(2.0 * m) * factor(2.0 * width)
+        second = 0.5 * (cosh2 - 1.0) if fn is jnp.sinh else 0.5 * (cosh2 + 1.0)
+        return mean, second - jnp.square(mean)
+
+    return closed
+
+
+def box_sinh(mu, v):
+    closed = _kernel_hyperbolic(jnp.sinh, _shr)
+    return _with_series(closed, jnp.sinh, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+
+
+def box_cosh(mu, v):
+    closed = _kernel_hyperbolic(jnp.cosh, _shr)
+    return _with_series(closed, jnp.cosh, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+
+
+def tent_sinh(mu, v):
+    closed = _kernel_hyperbolic(jnp.sinh, lambda w: jnp.square(_shr(0.5 * w)))
+    return _with_series(closed, jnp.sinh, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+
+
+def tent_cosh(mu, v):
+    closed = _kernel_hyperbolic(jnp.cosh, lambda w: jnp.square(_shr(0.5 * w)))
+    return _with_series(closed, jnp.cosh, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+
+
+def _log_cosh(x):
+    ax = jnp.abs(x)
+    return ax + jnp.log1p(jnp.exp(-2.0 * ax)) - np.log(2.0)
+
+
+def box_tanh(mu, v):
+    """E = (ln cosh(mu + r) - ln cosh(mu - r)) / 2r, E[tanh^2] = 1 - (tanh(mu+r) - tanh(mu-r))/2r,
+    with |x| split off ln cosh so that saturated arguments do not cancel."""
+
+    def closed(m, r):
+        a, b = m + r, m - r
+        lead = (jnp.abs(a) - jnp.abs(b)) / (2.0 * r)
+        tail = (jnp.log1p(jnp.exp(-2.0 * jnp.abs(a))) - jnp.log1p(jnp.exp(-2.0 * jnp.abs(b))))
+        mean = lead + tail / (2.0 * r)
+        second = 1.0 - (jnp.tanh(a) - jnp.tanh(b)) / (2.0 * r)
+        return mean, second - jnp.square(mean)
+
+    return _with_series(closed, jnp.tanh, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+
+
+def box_logistic(mu, v):
+    """logistic(x) = (1 + tanh(x / 2)) / 2."""
+    mean, var = box_tanh(0.5 * mu, 0.25 * v)
+    return 0.5 * (1.0 + mean), 0.25 * var
+
+
+def box_erf(mu, v):
+    """Antiderivatives: int erf = x erf + e^(-x^2)/sqrt(pi);
+    int erf^2 = x erf^2 + (2/sqrt pi) e^(-x^2) erf - sqrt(2/pi) erf(sqrt(2) x)."""
+    from jax.scipy.special import erf
+
+    def g1(x):
+        return x * erf(x) + jnp.exp(-jnp.square(x)) / np.sqrt(np.pi)
+
+    def g2(x):
+        e = erf(x)
+        return (
+            x * jnp.square(e)
+            + 2.0 / np.sqrt(np.pi) * jnp.exp(-jnp.square(x)) * e
+            - np.sqrt(2.0 / np.pi) * erf(np.sqrt(2.0) * x)
+        )
+
+    def closed(m, r):
+        mean = (g1(m + r) - g1(m - r)) / (2.0 * r)
+        second = (g2(m + r) - g2(m - r)) / (2.0 * r)
+        return mean, second - jnp.square(mean)
+
+    return _with_series(closed, erf, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+
+
+def _homogeneous_sums(a, b, n):
+    """h_k = sum_j a^j b^(k-j), k = 0..n, by h_k = a h_(k-1) + b^k."""
+    h, b_pow = [jnp.ones_like(a)], jnp.ones_like(b)
+    for _ in range(n):
+        b_pow = b_pow * b
+        h.append(a * h[-1] + b_pow)
+    return h
+
+
+def box_power(mu, v, n: int):
+    """E[(mu + rU)^k] = h_k(mu + r, mu - r) / (k + 1); series for r < 0.1 |mu|."""
+
+    def closed(m, r):
+        h = _homogeneous_sums(m + r, m - r, 2 * n)
+        mean = h[n] / (n + 1)
+        return mean, h[2 * n] / (2 * n + 1) - jnp.square(mean)
+
+    r = SQRT3 * jnp.sqrt(v)
+    return _with_series(closed, lambda x: x**n, mu, r, _series.BOX, scale=jnp.abs(mu))
+
+
+def tent_power(mu, v, n: int):
+    """G2 = x^(k+2) / ((k+1)(k+2)) for the second difference; series for w < 0.1 |mu|."""
+
+    def moment(m, w, k):
+        g = lambda x: x ** (k + 2) / ((k + 1) * (k + 2))  # noqa: E731
+        return (g(m + w) - 2.0 * g(m) + g(m - w)) / jnp.square(w)
+
+    def closed(m, w):
+        mean = moment(m, w, n)
+        return mean, moment(m, w, 2 * n) - jnp.square(mean)
+
+    w = SQRT6 * jnp.sqrt(v)
+    return _with_series(closed, lambda x: x**n, mu, w, _series.TENT, scale=jnp.abs(mu))
+
+
+def box_abs(mu, v):
+    r = SQRT3 * jnp.sqrt(v)
+    a = jnp.abs(mu)
+    inside = a < r
+    rs = jnp.where(r > 0, r, 1.0)
+    mean = jnp.where(inside, (jnp.square(mu) + jnp.square(r)) / (2.0 * rs), a)
+    var = jnp.square(mu) + jnp.square(r) / 3.0 - jnp.square(mean)
+    return mean, jnp.where(inside, var, jnp.square(r) / 3.0)
+
+
+def tent_abs(mu, v):
+    w = SQRT6 * jnp.sqrt(v)
+    a = jnp.abs(mu)
+    inside = a < w
+    ws = jnp.where(w > 0, w, 1.0)
+    cube = lambda x: jnp.abs(x) ** 3  # noqa: E731
+    mean_in = (cube(mu + ws) - 2.0 * cube(mu) + cube(mu - ws)) / (6.0 * jnp.square(ws))
+    mean = jnp.where(inside, mean_in, a)
+    var = jnp.square(mu) + jnp.square(w) / 6.0 - jnp.square(mean)
+    return mean, jnp.where(inside, var, jnp.square(w) / 6.0)
+
+
+def box_cdf(t):
+    """P(U < t) for U uniform on [-1, 1]."""
+    return jnp.clip(0.5 * (t + 1.0), 0.0, 1.0)
+
+
+def tent_cdf(t):
+    """P(T < t) for the tent density 1 - |t| on [-1, 1]."""
+    t = jnp.clip(t, -1.0, 1.0)
+    return jnp.where(t < 0, 0.5 * jnp.square(1.0 + t), 1.0 - 0.5 * jnp.square(1.0 - t))
+
+
+def step(mu, v, kernel: str):
+    """Bernoulli H(X) under a compact kernel: p = P(X > 0)."""
+    if kernel == "box":
+        width, cdf = SQRT3 * jnp.sqrt(v), box_cdf
+    else:
+        width, cdf = SQRT6 * jnp.sqrt(v), tent_cdf
+    ws = jnp.where(width > 0, width, 1.0)
+    p = jnp.where(width > 0, 1.0 - cdf(-mu / ws), (mu > 0).astype(jnp.result_type(mu)))
+    return p, p * (1.0 - p)
+
+
+def sign(mu, v, kernel: str):
+    p, _ = step(mu, v, kernel)
+    mean = 2.0 * p - 1.0
+    return mean, 4.0 * p * (1.0 - p)
+
+
+def relu(m, v, kernel: str):
+    """max(X, 0) under a compact kernel, from the antiderivatives of relu and relu^2; exact
+    (m, width-variance) when the kernel lies above 0."""
+    if kernel == "box":
+        width = SQRT3 * jnp.sqrt(v)
+        kernel_var = jnp.square(width) / 3.0
+    else:
+        width = SQRT6 * jnp.sqrt(v)
+        kernel_var = jnp.square(width) / 6.0
+    ws = jnp.where(width > 0, width, 1.0)
+    pos = lambda x, p: jnp.maximum(x, 0.0) ** p  # noqa: E731
+    if kernel == "box":
+        mean_in = pos(m + ws, 2) / (4.0 * ws) - pos(m - ws, 2) / (4.0 * ws)
+        second_in = (pos(m + ws, 3) - pos(m - ws, 3)) / (6.0 * ws)
+    else:
+        w2 = jnp.square(ws)
+        mean_in = (pos(m + ws, 3) - 2.0 * pos(m, 3) + pos(m - ws, 3)) / (6.0 * w2)
+        second_in = (pos(m + ws, 4) - 2.0 * pos(m, 4) + pos(m - ws, 4)) / (12.0 * w2)
+    above = m >= width
+    below = m <= -width
+    mean = jnp.where(above, m, jnp.where(below, 0.0, mean_in))
+    var = jnp.where(
+        above, kernel_var, jnp.where(below, 0.0, second_in - jnp.square(mean_in))
+    )
+    return mean, jnp.maximum(var, 0.0)
+
+
+def clip(mu, v, lo, hi, kernel: str):
+    """Clip to [lo, hi] under a compact kernel, through clip = lo + relu(x - lo) - relu(x - hi):
+    E[(clip - lo)^2] = E[relu(x-lo)^2] - E[relu(x-hi)^2] - 2 (hi - lo) E[relu(x-hi)].
+    Moments are taken about the bound nearer to mu (mirroring when it is hi), so the active bound
+    is the reference point and nothing cancels; a kernel inside [lo, hi] is exact."""
+    mirror = (hi - mu) < (mu - lo)
+    m = jnp.where(mirror, -mu, mu)
+    lo_, hi_ = jnp.where(mirror, -hi, lo), jnp.where(mirror, -lo, hi)
+    width = (SQRT3 if kernel == "box" else SQRT6) * jnp.sqrt(v)
+    m_lo, _ = relu(m - lo_, v, kernel)
+    m_hi, _ = relu(m - hi_, v, kernel)
+    e1 = m_lo - m_hi
+    span = jnp.where(jnp.isfinite(hi_ - lo_), hi_ - lo_, 0.0)
+    e2 = _relu_second(m - lo_, width, kernel) - _relu_second(m - hi_, width, kernel)
+    e2 = e2 - 2.0 * span * m_hi
+    mean = jnp.where(mirror, -(lo_ + e1), lo_ + e1)
+    inside = (mu - width >= lo) & (mu + width <= hi)
+    kernel_var = jnp.square(width) / (3.0 if kernel == "box" else 6.0)
+    return jnp.where(inside, mu, mean), jnp.maximum(
+        jnp.where(inside, kernel_var, e2 - jnp.square(e1)), 0.0
+    )
+
+
+def _relu_second(m, width, kernel):
+    ws = jnp.where(width > 0, width, 1.0)
+    pos = lambda x, p: jnp.maximum(x, 0.0) ** p  # noqa: E731
+    if kernel == "box":
+        inner = (pos(m + ws, 3) - pos(m - ws, 3)) / (6.0 * ws)
+        full = jnp.square(m) + jnp.square(ws) / 3.0
+    else:
+        inner = (pos(m + ws, 4) - 2.0 * pos(m, 4) + pos(m - ws, 4)) / (12.0 * jnp.square(ws))
+        full = jnp.square(m) + jnp.square(ws) / 6.0
+    return jnp.where(m >= width, full, jnp.where(m <= -width, 0.0, inner))
+
+
+# ---------------------------------------------------------------------------------------------
+# fract and friends under compact kernels (the paper's Appendix C), in local coordinates around
+# the nearest integer so that huge means and means next to an integer stay exact.
+
+
+def _periodic_f1(y, power):
+    """int_0^y fract^p = floor(y) / (p + 1) + fract(y)^(p+1) / (p + 1)."""
+    q = jnp.floor(y)
+    return (q + (y - q) ** (power + 1)) / (power + 1)
+
+
+def _periodic_f2(y, power):
+    """Second antiderivative (Appendix C): F2 = F_p(T)(T (q-1) q / 2 + (y - Tq) q) + F_p2(T) q +
+    F_p2(y - T q), with T = 1, F_p(1) = 1/(p+1) and F_p2(x) = x^(p+2) / ((p+1)(p+2))."""
+    q = jnp.floor(y)
+    frac = y - q
+    fp1 = 1.0 / (power + 1)
+    fp2 = lambda x: x ** (power + 2) / ((power + 1) * (power + 2))  # noqa: E731
+    return fp1 * (0.5 * (q - 1.0) * q + frac * q) + fp2(1.0) * q + fp2(frac)
+
+
+def _fract_box_moments(local, r):
+    """E[fract], E[fract^2] over U[local - r, local + r] (r > 0)."""
+    a, b = local - r, local + r
+    mean = (_periodic_f1(b, 1) - _periodic_f1(a, 1)) / (2.0 * r)
+    second = (_periodic_f1(b, 2) - _periodic_f1(a, 2)) / (2.0 * r)
+    return mean, second
+
+
+def _second_difference(f2, lo, hi, power):
+    """E[fract^p] under the tent fitted to [lo, hi], from the second antiderivative."""
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    return (f2(hi, power) - 2.0 * f2(mid, power) + f2(lo, power)) / jnp.square(half)
+
+
+def _local(mu):
+    """mu = n0 + local with n0 the nearest integer, local in [-1/2, 1/2]."""
+    n0 = jnp.round(mu)
+    return n0, mu - n0
+
+
+def fract_box(mu, v):
+    """fract under the box. Narrow (r < 1/2): the box holds at most the integer 0 (in local
+    coordinates), and fract is a mixture of two uniforms, exact and without cancellation; wider:
+    Appendix C's periodic antiderivative."""
+    _, local = _local(mu)
+    r = SQRT3 * jnp.sqrt(v)
+    rs = jnp.where(r > 0, r, 1.0)
+    a, b = local - rs, local + rs
+    straddles = (a < 0.0) & (b >= 0.0) & (r > 0)
+    # No integer inside: fract is linear over the kernel.
+    linear_mean = jnp.where(local < 0, local + 1.0, local)
+    # One integer (0) inside: uniform on [1 + a, 1) with mass -a / 2r, uniform on [0, b) else.
+    p_left = jnp.clip(-a / (2.0 * rs), 0.0, 1.0)
+    mix_mean, mix_var = _closed_mixture(
+        p_left, 0.5 * b, jnp.square(b) / 12.0, 1.0 + 0.5 * a, jnp.square(a) / 12.0
+    )
+    wide_mean, wide_second = _fract_box_moments(local, rs)
+    wide = r >= 0.5
+    mean = jnp.where(wide, wide_mean, jnp.where(straddles, mix_mean, linear_mean))
+    var = jnp.where(
+        wide,
+        wide_second - jnp.square(wide_mean),
+        jnp.where(straddles, mix_var, jnp.square(r) / 3.0),
+    )
+    return mean, jnp.maximum(var, 0.0)
+
+
+def _closed_mixture(p1, m0, v0, m1, v1):
+    diff = m1 - m0
+    return m0 + p1 * diff, (1.0 - p1) * v0 + p1 * v1 + p1 * (1.0 - p1) * jnp.square(diff)
+
+
+def fract_tent(mu, v):
+    """D7, the original's tent rule with bimodal truncation. Support [a, b], width L = 2w.
+    If L < 1/2 and the support straddles an integer f_b, keep the side holding most of the mass
+    (p = (f_b - a) / L >= 1/2 keeps [a, f_b]); for L < 1/4 use the tent fitted to the kept interval
+    (fract is linear there: exact); for 1/4 <= L < 1/2 move the cut end towards the far end by
+    alpha = (L - 1/4) / (1/4). Otherwise the plain tent (Appendix C)."""
+    _, local = _local(mu)
+    w = SQRT6 * jnp.sqrt(v)
+    ws = jnp.where(w > 0, w, 1.0)
+    a, b = local - ws, local + ws
+    length = b - a
+    straddles = (a < 0.0) & (b >= 0.0) & (w > 0)
+    keep_left = -a / length >= 0.5
+    # Narrow single-side case: fract is linear on the kept side.
+    mid = jnp.where(keep_left, 0.5 * a, 0.5 * b)
+    half = jnp.where(keep_left, -0.5 * a, 0.5 * b)
+    side_mean = jnp.where(keep_left, 1.0 + mid, mid)
+    side_var = jnp.square(half) / 6.0
+    # Blended case.
+    alpha = jnp.clip((length - 0.25) / 0.25, 0.0, 1.0)
+    lo = jnp.where(keep_left, a, alpha * a)
+    hi = jnp.where(keep_left, alpha * b, b)
+    blend_mean = _second_difference(_periodic_f2, lo, hi, 1)
+    blend_var = _second_difference(_periodic_f2, lo, hi, 2) - jnp.square(blend_mean)
+    # Plain tent.
+    plain_mean = _second_difference(_periodic_f2, a, b, 1)
+    plain_var = _second_difference(_periodic_f2, a, b, 2) - jnp.square(plain_mean)
+    linear_mean = jnp.where(local < 0, local + 1.0, local)
+    mean = jnp.where(
+        length >= 0.5,
+        plain_mean,
+        jnp.where(~straddles, linear_mean, jnp.where(length < 0.25, side_mean, blend_mean)),
+    )
+    var = jnp.where(
+        length >= 0.5,
+        plain_var,
+        jnp.where(
+            ~straddles, jnp.square(w) / 6.0, jnp.where(length < 0.25, side_var, blend_var)
+        ),
+    )
+    return mean, jnp.maximum(var, 0.0)
+
+
+def floor_from_fract(mu, v, fract_fn, kernel: str):
+    """floor = x - fract, so E[floor] = mu - E[fract]. Var: for a narrow kernel (support < 1)
+    floor takes two values, a Bernoulli split at the integer nearest to mu; for a wide one,
+    Var[x] + Var[fract] (the covariance of x and fract is neglected there)."""
+    f_mean, f_var = fract_fn(mu, v)
+    _, local = _local(mu)
+    width = (SQRT3 if kernel == "box" else SQRT6) * jnp.sqrt(v)
+    ws = jnp.where(width > 0, width, 1.0)
+    cdf = box_cdf if kernel == "box" else tent_cdf
+    p_above = jnp.where(width > 0, 1.0 - cdf(-local / ws), (local >= 0).astype(local.dtype))
+    narrow = width < 0.5
+    var = jnp.where(narrow, p_above * (1.0 - p_above), v + f_var)
+    return mu - f_mean, jnp.maximum(var, 0.0)

@@ -1,0 +1,29 @@
+"""The `mc` family: Monte Carlo with n in {2, 4, 8, 16, 32} samples (paper section 4.5, D6).
+
+The primitive is evaluated, unsmoothed, on n samples of its inputs. An input produced by a Monte
+Carlo node with the same n contributes its own samples (connected Monte Carlo nodes form one group
+and share samples); any other random input is sampled afresh from its (mean, variance), with a key
+folded from the user's key and the input's id, so results are reproducible and all the consumers of
+a value see the same draws. If every node is Monte Carlo with n samples the program is MSAA with n
+samples. The mean's standard error is about sqrt(variance / n) (paper eq. 4.12)."""
+
+from __future__ import annotations
+
+import jax
+
+from .._registry import register_generic_family
+from .._values import is_random
+
+
+def mc_rule(node, *invals, **params):
+    args = [node.samples_of(v) if is_random(v) else v for v in invals]
+    axes = [0 if is_random(v) else None for v in invals]
+    outs = jax.vmap(lambda *xs: node.bind(*xs), in_axes=axes)(*args)
+    results = []
+    for k, samples in enumerate(outs):
+        mean, var = node.sample_reduce(samples)
+        results.append(node.output(mean, var, k, samples=samples, mc_n=node.n))
+    return results
+
+
+register_generic_family("mc", mc_rule, lambda entry, invals: True)

@@ -1,0 +1,71 @@
+"""The `quadrature` family: Gauss-Hermite quadrature with k in {3, 5, 7} nodes per random input
+(a tensor product for two inputs, correlated through the node's correlation mode). It is the
+deterministic cousin of the unscented transform: exact for polynomials of degree 2k - 1, and free
+of Monte Carlo noise."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._math import hermite_nodes
+from .._policy import QUADRATURE_ORDERS
+from .._registry import register_generic_family
+from .._values import is_random
+
+
+def _moments(node, invals, k):
+    z, w = hermite_nodes(k)
+    real = [i for i, v in enumerate(invals) if is_random(v)]
+    fdt = node.float_dtype
+    if len(real) == 1:
+        points = [z[:, None]]
+        weights = w
+    else:
+        zi, zj = np.meshgrid(z, z, indexing="ij")
+        points = [zi.reshape(-1, 1), zj.reshape(-1, 1)]
+        weights = np.outer(w, w).reshape(-1)
+    weights = jnp.asarray(weights, fdt)
+    args, axes = list(invals), [None] * len(invals)
+    first = invals[real[0]]
+    if len(real) == 1:
+        zs = jnp.asarray(points[0][:, 0], fdt)
+        args[real[0]] = first.mean + first.std * _expand(zs, first.mean)
+        axes[real[0]] = 0
+    else:
+        second = invals[real[1]]
+        rho = jnp.asarray(node.rho(first, second), fdt)
+        z1 = _expand(jnp.asarray(points[0][:, 0], fdt), first.mean)
+        z2 = _expand(jnp.asarray(points[1][:, 0], fdt), second.mean)
+        args[real[0]] = first.mean + first.std * z1
+        args[real[1]] = second.mean + second.std * (rho * z1 + jnp.sqrt(1.0 - rho**2) * z2)
+        axes[real[0]] = axes[real[1]] = 0
+    values = jax.vmap(lambda *xs: node.bind(*xs)[0], in_axes=axes)(*args)
+    values = values.astype(fdt)
+    wr = weights.reshape((-1,) + (1,) * (values.ndim - 1))
+    mean = jnp.sum(wr * values, axis=0)
+    var = jnp.sum(wr * jnp.square(values - mean), axis=0)
+    return mean, var
+
+
+def _expand(z, like):
+    return z.reshape((-1,) + (1,) * jnp.ndim(like))
+
+
+def quadrature_rule(node, *invals, **params):
+    k = node.quadrature_order
+    if k is not None:
+        return [node.output(*_moments(node, invals, k))]
+    by_order = {order: _moments(node, invals, order) for order in QUADRATURE_ORDERS}
+    mean = node.select_by_count({o: m for o, (m, _) in by_order.items()})
+    var = node.select_by_count({o: v for o, (_, v) in by_order.items()})
+    return [node.output(mean, var)]
+
+
+def _applies(entry, invals):
+    randoms = [v for v in invals if is_random(v)]
+    return entry.elementwise and 1 <= len(randoms) <= 2 and not any(v.is_bool for v in randoms)
+
+
+register_generic_family("quadrature", quadrature_rule, _applies)
