@@ -28,7 +28,7 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 
 from ._camera import Geometry
-from ._vec import Vec3, normalize
+from ._vec import Vec3, fract, normalize
 
 #: The parallax mappings of the benchmark.
 PARALLAX_KINDS: tuple[str, ...] = ("none", "bumps", "ripples")
@@ -62,9 +62,11 @@ def height_field(kind: str, u: Any, v: Any, t: Any) -> tuple[Any, Any, Any]:
         h, hu, hv = height_field("bumps", jnp.float32(0.5), jnp.float32(1.0), 0.0)
         ```
     """
+    u = jnp.asarray(u)
+    v = jnp.asarray(v)
     if kind == "bumps":
-        a = 2.0 * ((u / 2.0) % 1.0) - 1.0
-        b = 2.0 * ((v / 2.0) % 1.0) - 1.0
+        a = 2.0 * fract(u / 2.0) - 1.0
+        b = 2.0 * fract(v / 2.0) - 1.0
         h2 = 1.0 - a**2 - b**2
         h = jnp.sqrt(jnp.maximum(h2, 1e-5))
         valid = (h2 > 0.0).astype(h.dtype)

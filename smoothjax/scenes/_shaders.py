@@ -7,7 +7,8 @@ traces only to primitives the smoothing transform supports:
 
 - continuous comparisons a >= b are `(a >= b)` booleans (a step H with H(0) = 1) used in
   `jnp.where` (the original's smoothable select c a + (1 - c) b) or cast to float;
-- `a % c` with a constant c is the original's positive modulo (and `(x / c) % 1.0` its fract);
+- `mod(a, c)` (`jnp.remainder`) with a constant c is the original's positive modulo and
+  `fract(x)` = `mod(x, 1)`;
 - sign, max (`jnp.maximum`), sin, cos, sqrt and integer powers are the plain primitives.
 
 Multiplications by the literals 0 and 1 in colour blends are folded away (the original's
@@ -23,7 +24,7 @@ import jax.numpy as jnp
 from ._gabor import gabor_noise
 from ._lighting import diffuse, max0, reflect, specular
 from ._parallax import Surface
-from ._vec import Vec3, dot
+from ._vec import Vec3, dot, fract, mod, where
 
 Color = tuple[Any, Any, Any]
 
@@ -54,18 +55,11 @@ def _lerp(c1: Vec3, c2: Vec3, w: Any, one_minus_w: Any) -> Color:
     return tuple(_add(_cmul(a, w), _cmul(b, one_minus_w)) for a, b in zip(c1, c2))  # type: ignore[return-value]
 
 
-def _where(cond: Any, a: Any, b: Any) -> Any:
-    if _is_const(a) and _is_const(b) and a == b:
-        return a
-    return jnp.where(cond, a, b)
+def _select(cond: Any, a: Color, b: Color, dtype: Any) -> Color:
+    return tuple(where(cond, x, y, dtype) for x, y in zip(a, b))  # type: ignore[return-value]
 
 
-def _select(cond: Any, a: Color, b: Color) -> Color:
-    return tuple(_where(cond, x, y) for x, y in zip(a, b))  # type: ignore[return-value]
-
-
-def _fract(x: Any) -> Any:
-    return x % 1.0
+_fract = fract
 
 
 def _shade(color: Color, ln: Any, spec: Any) -> Color:
@@ -92,18 +86,18 @@ def bricks(s: Surface) -> Color:
     x, y = s.u, s.v
     ln = diffuse(s.L, s.N)
     R = reflect(ln, s.N, s.L)
-    xm = x % 20.0
+    xm = mod(x, 20.0)
     x_abs = xm * jnp.sign(xm)
-    ym = y % 5.0
+    ym = mod(y, 5.0)
     y_abs = ym * jnp.sign(ym)
-    row = 0.5 - 0.5 * jnp.sign(5.0 - y % 10.0)
-    x_stag = (x_abs + 10.0) % 20.0
+    row = 0.5 - 0.5 * jnp.sign(5.0 - mod(y, 10.0))
+    x_stag = mod(x_abs + 10.0, 20.0)
     n = 0.5 + 0.5 * gabor_noise(x, y)
     one_minus_n = 1.0 - n
     c = tuple(a * n + b * one_minus_n for a, b in zip(BRICK_LIGHT, BRICK_DARK))
-    c = _select(0.5 >= y_abs, MORTAR, c)
+    c = _select(0.5 >= y_abs, MORTAR, c, x.dtype)
     b = jnp.where(row == 1.0, x_abs, x_stag)  # the original's hard ==
-    c = _select(0.5 >= b, MORTAR, c)
+    c = _select(0.5 >= b, MORTAR, c, x.dtype)
     return _shade(c, ln, specular(R, s.V, 25, ln))
 
 
@@ -189,13 +183,13 @@ FIRE_PALETTE = (
 
 
 def _fire_interp(sv: Any) -> Color:
-    r = sv % 6.0
+    r = mod(sv, 6.0)
     w = 1.0 - _fract(sv)
     omw = 1.0 - w
     p = FIRE_PALETTE
     c = _lerp(p[0], p[1], w, omw)
     for k in range(1, 6):
-        c = _select(r >= float(k), _lerp(p[k], p[(k + 1) % 6], w, omw), c)
+        c = _select(r >= float(k), _lerp(p[k], p[(k + 1) % 6], w, omw), c, sv.dtype)
     return c
 
 
@@ -215,7 +209,7 @@ def fire(s: Surface) -> Color:
     m = 0.5 + 0.5 * jnp.sign(0.5 * jnp.sin(X + 0.8 * jnp.sin(Y)))
     s1 = 2.0 * jnp.sin(0.005 * X**2 + s.t) + Y + 5.0 * s.t
     s2 = s1 + 1.5
-    color = _select(m >= 1.0, _fire_interp(s1), _fire_interp(s2))
+    color = _select(m >= 1.0, _fire_interp(s1), _fire_interp(s2), X.dtype)
     return _shade(color, ln, specular(R, s.V, 25, ln))
 
 

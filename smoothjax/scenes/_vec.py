@@ -68,6 +68,48 @@ def lerp(c1: Vec3, c2: Vec3, w: Any) -> Vec3:
     )
 
 
+def mod(x: Any, c: float) -> Any:
+    """The original's positive modulo x mod c (result in [0, c)), as `jnp.remainder` with the
+    divisor given in x's dtype (so no float64 constant appears when x64 is on); the smoothing
+    transform recognises it as c fract(x / c).
+
+    !!! Example
+        ```python
+        mod(jnp.float32(-1.0), 20.0)  # 19.0
+        ```
+    """
+    return jnp.remainder(x, jnp.asarray(c, jnp.result_type(x)))
+
+
+def fract(x: Any) -> Any:
+    """fract(x) = x - floor(x), written `x mod 1`.
+
+    !!! Example
+        ```python
+        fract(jnp.float32(-0.25))  # 0.75
+        ```
+    """
+    return mod(x, 1.0)
+
+
+def where(cond: Any, a: Any, b: Any, dtype: Any) -> Any:
+    """`jnp.where(cond, a, b)` with Python-number branches made `dtype` constants (no float64
+    constants under x64); equal constants fold to the constant.
+
+    !!! Example
+        ```python
+        where(x > 0, 1.0, 0.27, jnp.float32)
+        ```
+    """
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and a == b:
+        return a
+    if isinstance(a, (int, float)):
+        a = jnp.asarray(a, dtype)
+    if isinstance(b, (int, float)):
+        b = jnp.asarray(b, dtype)
+    return jnp.where(cond, a, b)
+
+
 def select(cond: Any, a: Vec3, b: Vec3) -> Vec3:
     """`jnp.where(cond, a_i, b_i)` per component (`cond` a boolean array)."""
     return (jnp.where(cond, a[0], b[0]), jnp.where(cond, a[1], b[1]), jnp.where(cond, a[2], b[2]))
