@@ -78,31 +78,42 @@ def _accumulate(fn: PixelFn, xs: Any, ys: Any, t: Any, index: Any, samples: int,
 
     zero = jnp.zeros(shape, jnp.float32)
     acc = lax.fori_loop(0, samples, body, (zero, zero, zero))
-    return tuple(a * (1.0 / samples) for a in acc)  # type: ignore[return-value]
+    inv = 1.0 / jnp.asarray(samples, jnp.float32)
+    return tuple(a * inv for a in acc)  # type: ignore[return-value]
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 4, 5, 7))
-def _impl(fn: PixelFn, width: int, height: int, t: Any, samples: int, sigma: float,
-          seed: Any, block_rows: int) -> tuple[Any, Any, Any]:
-    n_blocks = -(-height // block_rows)
-    xs = jnp.broadcast_to(jnp.arange(width, dtype=jnp.float32)[None, :], (block_rows, width))
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 7, 9))
+def _impl(fn: PixelFn, width: int, height: int, grid_x: Any, grid_y: Any, t: Any, samples: Any,
+          sigma: float, seed: Any, block_rows: int) -> tuple[Any, Any, Any]:
+    n_blocks = grid_x.shape[0]
     rows = jnp.arange(block_rows, dtype=jnp.int32)[:, None]
     cols = jnp.arange(width, dtype=jnp.int32)[None, :]
     t = jnp.asarray(t, jnp.float32)
 
-    def block(b):
-        yi = jnp.broadcast_to(b * block_rows + rows, (block_rows, width))
-        index = (yi * width + cols).astype(jnp.uint32)
-        return _accumulate(fn, xs, yi.astype(jnp.float32), t, index, samples, sigma, seed)
+    def block(args):
+        b, xs, ys = args
+        index = ((b * block_rows + rows) * width + cols).astype(jnp.uint32)
+        return _accumulate(fn, xs, ys, t, index, samples, sigma, seed)
 
-    if n_blocks == 1:
-        planes = block(jnp.int32(0))
-        return tuple(p[:height] for p in planes)  # type: ignore[return-value]
-    planes = lax.map(block, jnp.arange(n_blocks, dtype=jnp.int32))
+    planes = lax.map(block, (jnp.arange(n_blocks, dtype=jnp.int32), grid_x, grid_y))
     return tuple(p.reshape(n_blocks * block_rows, width)[:height] for p in planes)  # type: ignore[return-value]
 
 
-@functools.partial(jax.jit, static_argnums=(0, 5, 6, 8))
+@functools.lru_cache(maxsize=16)
+def _grids(width: int, height: int, block_rows: int) -> tuple[Any, Any]:
+    """The pixel coordinates as runtime arrays, (n_blocks, block_rows, W) each. They are passed
+    to the jitted renderer as arguments, not built inside it, so that XLA cannot exploit the
+    grid's structure (for instance hoisting a function of y alone out of the columns): every
+    pixel is evaluated as a pixel, as MSAA and the smoothed program must be, and timings compare
+    like with like."""
+    n_blocks = -(-height // block_rows)
+    ys, xs = np.meshgrid(np.arange(n_blocks * block_rows, dtype=np.float32),
+                         np.arange(width, dtype=np.float32), indexing="ij")
+    shape = (n_blocks, block_rows, width)
+    return jnp.asarray(xs.reshape(shape)), jnp.asarray(ys.reshape(shape))
+
+
+@functools.partial(jax.jit, static_argnums=(0, 6, 8))
 def _points_impl(fn: PixelFn, x: Any, y: Any, t: Any, index: Any, samples: int, sigma: float,
                  seed: Any, block: int) -> tuple[Any, Any, Any]:
     n = x.shape[0]
@@ -160,7 +171,7 @@ def render_points(pixel_fn: PixelFn, x: Any, y: Any, t: Any = 0.0, *, samples: i
     if x.shape[0] == 0:
         return np.zeros((0, 3), np.float32)
     block = int(max(1, min(block, x.shape[0])))
-    planes = _points_impl(pixel_fn, x, y, t, index, int(samples), float(sigma),
+    planes = _points_impl(pixel_fn, x, y, t, index, jnp.int32(samples), float(sigma),
                           jnp.uint32(seed & 0xFFFFFFFF), block)
     return np.stack([np.asarray(p, np.float32) for p in planes], axis=-1)
 
@@ -185,7 +196,8 @@ def render_planar(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: flo
     if rows < 1:
         raise ValueError(f"block_rows must be at least 1, got {block_rows}")
     rows = min(rows, int(height))
-    return _impl(pixel_fn, int(width), int(height), t, int(samples), float(sigma),
+    gx, gy = _grids(int(width), int(height), rows)
+    return _impl(pixel_fn, int(width), int(height), gx, gy, t, jnp.int32(samples), float(sigma),
                  jnp.uint32(seed & 0xFFFFFFFF), rows)
 
 
