@@ -107,6 +107,18 @@ class Interpreter:
         self.recorded: dict[str, NodeInfo] | None = {} if record else None
         self.producer: dict[int, int] = {}  # id(Random) -> producing node index (for records)
         self.visited: set[str] = set()
+        # Source lines of the enclosing calls: equations inside a jnp helper's jit (jnp.where,
+        # jnp.clip, %) may carry no user frame of their own.
+        self.source_stack: list[str] = []
+
+    def source_of(self, eqn: Any, short: bool = False) -> str:
+        text = _compat.user_source_short(eqn) if short else _compat.user_source(eqn)
+        if text == "<unknown>" and self.source_stack:
+            text = self.source_stack[-1]
+            if short:
+                path, _, rest = text.partition(":")
+                text = "/".join(path.split("/")[-2:]) + ":" + rest
+        return text
 
     # -- walking ----------------------------------------------------------------------------
     def eval_jaxpr(self, jaxpr_like: Any, args: Sequence[Any], path: tuple[str, ...]) -> list:
@@ -139,25 +151,32 @@ class Interpreter:
         name = _compat.canonical_name(eqn.primitive)
         handler = control_handler(name)
         if handler is not None:
-            return handler(self, eqn, invals, path)
+            self.source_stack.append(self.source_of(eqn))
+            try:
+                return handler(self, eqn, invals, path)
+            finally:
+                self.source_stack.pop()
         entry = lookup(name)
         if entry is None or not (entry.structural or entry.linear or entry.families):
             raise UnsupportedPrimitiveError(
                 f"smoothjax has no smoothing rule for the primitive `{name}` "
-                f"(at {_compat.user_source(eqn)}). Supported primitives: "
+                f"(at {self.source_of(eqn)}). Supported primitives: "
                 f"{', '.join(supported_primitives())}. Give the enclosing function its own rule "
                 "with `@smoothjax.custom_smooth`, or make its inputs exact."
             )
         if entry.structural:
             return self.apply_structural(entry, eqn, invals, path)
         if entry.linear is not None:
-            moments = entry.linear(*invals, **eqn.params)
+            try:
+                moments = entry.linear(*invals, **eqn.params)
+            except IntegerSmoothingError as err:
+                raise IntegerSmoothingError(f"at {self.source_of(eqn)}: {err}") from None
             if moments is not None:
                 return self.wrap_linear(eqn, invals, moments, path)
         if not entry.families:
             raise UnsupportedPrimitiveError(
                 f"`{name}` is supported only when it is linear in its random operands "
-                f"(at {_compat.user_source(eqn)})"
+                f"(at {self.source_of(eqn)})"
             )
         return self.apply_node(entry, eqn, invals, path)
 
@@ -171,7 +190,7 @@ class Interpreter:
             if is_random(v) and i not in data:
                 raise IntegerSmoothingError(
                     f"a smoothed value is used as an index or a shape operand of `{entry.name}` "
-                    f"(at {_compat.user_source(eqn)}). {CUSTOM_RULE_HINT}"
+                    f"(at {self.source_of(eqn)}). {CUSTOM_RULE_HINT}"
                 )
         means = [mean_of(v) for v in invals]
         fdt = _float_dtype(invals)
@@ -277,6 +296,10 @@ class Interpreter:
         rules = families_for(entry, invals)
         node = Node(self, eqn, path, entry, tuple(rules), invals)
         outs = node.evaluate(rules, invals)
+        if entry.name == "floor":
+            # Remembered so that x - floor(x) is recognised as fract(x) (its operands are fully
+            # dependent; no correlation mode would get its variance right otherwise).
+            outs[0].cache["floor_of"] = invals[0]
         if self.track_lin:
             for out, lin in zip(outs, self.propagate_lin(eqn, invals)):
                 out._lin = lin
@@ -295,7 +318,7 @@ class Interpreter:
             path=node.path,
             primitive=node.name,
             families=node.families,
-            source=_compat.user_source_short(node.eqn),
+            source=self.source_of(node.eqn, short=True),
             shape=tuple(aval.shape),
             dtype=str(aval.dtype),
             inputs=tuple(inputs),
@@ -348,7 +371,7 @@ class Node:
         return bind(self.eqn, args)
 
     def source(self) -> str:
-        return _compat.user_source(self.eqn)
+        return self.interp.source_of(self.eqn)
 
     # -- family dispatch --------------------------------------------------------------------
     def evaluate(self, rules: dict[str, Callable], invals: list) -> list:
@@ -461,20 +484,18 @@ class Node:
         return jnp.where(same, value.samples, fresh)
 
     def sample_reduce(self, samples: Any) -> tuple[Any, Any]:
-        """(mean, biased variance) over the first n sample slots."""
-        samples = samples.astype(self.float_dtype) if samples.dtype == bool else samples
+        """(mean, biased variance) over the first n sample slots.
+
+        Non-finite samples are left out (a sample of a fitted Gaussian can fall outside the domain
+        of sqrt or log, which the true input distribution never reaches): the estimate is then
+        that of the distribution conditioned on the domain. With no finite sample it is NaN."""
         if not jnp.issubdtype(samples.dtype, jnp.floating):
             samples = samples.astype(self.float_dtype)
-        if not self.dynamic:
-            mean = jnp.mean(samples, axis=0)
-            var = jnp.mean(jnp.square(samples - mean), axis=0)
-            return mean, var
-        shape = (MAX_SAMPLES,) + (1,) * (samples.ndim - 1)
-        mask = (jnp.arange(MAX_SAMPLES) < self.n).reshape(shape).astype(samples.dtype)
-        count = self.n.astype(samples.dtype)
-        mean = jnp.sum(samples * mask, axis=0) / count
-        var = jnp.sum(jnp.square((samples - mean) * mask), axis=0) / count
-        return mean, var
+        valid = jnp.isfinite(samples)
+        if self.dynamic:
+            shape = (MAX_SAMPLES,) + (1,) * (samples.ndim - 1)
+            valid = valid & (jnp.arange(MAX_SAMPLES) < self.n).reshape(shape)
+        return masked_moments(samples, valid)
 
     # -- quadrature -------------------------------------------------------------------------
     @property
@@ -489,6 +510,19 @@ class Node:
         orders = sorted(by_order)
         table = jnp.asarray([orders.index(k) for k in QUADRATURE_ORDER_FOR_COUNT], jnp.int32)
         return _select(table[self.gene.count], [by_order[k] for k in orders])
+
+
+def masked_moments(values: Any, valid: Any, weights: Any = None) -> tuple[Any, Any]:
+    """Weighted mean and variance over axis 0 of the entries where `valid`, renormalising the
+    weights; NaN where no entry is valid."""
+    w = valid.astype(values.dtype) if weights is None else jnp.where(valid, weights, 0.0)
+    total = jnp.sum(w, axis=0)
+    safe_total = jnp.where(total > 0, total, 1.0)
+    clean = jnp.where(valid, values, 0.0)
+    mean = jnp.sum(w * clean, axis=0) / safe_total
+    var = jnp.sum(w * jnp.square(jnp.where(valid, values - mean, 0.0)), axis=0) / safe_total
+    nan = jnp.asarray(jnp.nan, values.dtype)
+    return jnp.where(total > 0, mean, nan), jnp.where(total > 0, var, nan)
 
 
 def fresh_samples(key: Any, value: Random, slots: int) -> Any:

@@ -130,11 +130,12 @@ class Policy:
             raise ValueError("a genome policy needs the node ids (`node_paths`) its rows belong to")
         if genome is not None and _is_concrete(genome):
             genome = np.asarray(genome, dtype=np.int32)
-            if genome.ndim != 2 or genome.shape[1] != 3 or genome.shape[0] != len(node_paths):
+            if genome.ndim < 2 or genome.shape[-1] != 3 or genome.shape[-2] != len(node_paths):
                 raise ValueError(
-                    f"genome must have shape ({len(node_paths)}, 3), got {genome.shape}"
+                    f"genome must have shape ({len(node_paths)}, 3) (or a batch of them), "
+                    f"got {genome.shape}"
                 )
-            _check_gene_ranges(genome)
+            _check_gene_ranges(genome.reshape(-1, 3))
         self.genome = genome
         self.rho = rho
         self.node_paths = tuple(node_paths) if node_paths is not None else None

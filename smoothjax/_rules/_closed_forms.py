@@ -16,6 +16,7 @@ from jax import lax
 
 from .._math import (
     SQRT2,
+    hermite_nodes,
     SQRT_2_OVER_PI,
     erf,
     erfc,
@@ -24,24 +25,27 @@ from .._math import (
     normal_pdf,
     normal_sf,
     owen_t,
-    safe_div,
 )
 from . import _series
 
 
 def sin(mu, v):
-    """E = sin(mu) e^(-v/2); Var = (1 - e^-v)(1 + cos(2 mu) e^-v) / 2."""
+    """E = sin(mu) e^(-v/2); Var = (1 - e^-v)(1 + cos(2 mu) e^-v) / 2, with
+    1 + cos(2 mu) e^-v = 2 cos^2(mu) e^-v + (1 - e^-v) so that nothing cancels."""
     damp = jnp.exp(-0.5 * v)
+    one_minus = -jnp.expm1(-v)
     mean = jnp.sin(mu) * damp
-    var = -0.5 * jnp.expm1(-v) * (1.0 + jnp.cos(2.0 * mu) * jnp.square(damp))
+    var = 0.5 * one_minus * (2.0 * jnp.square(jnp.cos(mu) * damp) + one_minus)
     return mean, var
 
 
 def cos(mu, v):
-    """E = cos(mu) e^(-v/2); Var = (1 - e^-v)(1 - cos(2 mu) e^-v) / 2."""
+    """E = cos(mu) e^(-v/2); Var = (1 - e^-v)(1 - cos(2 mu) e^-v) / 2, with
+    1 - cos(2 mu) e^-v = 2 sin^2(mu) e^-v + (1 - e^-v)."""
     damp = jnp.exp(-0.5 * v)
+    one_minus = -jnp.expm1(-v)
     mean = jnp.cos(mu) * damp
-    var = -0.5 * jnp.expm1(-v) * (1.0 - jnp.cos(2.0 * mu) * jnp.square(damp))
+    var = 0.5 * one_minus * (2.0 * jnp.square(jnp.sin(mu) * damp) + one_minus)
     return mean, var
 
 
@@ -71,9 +75,11 @@ def sinh(mu, v):
 
 
 def cosh(mu, v):
-    """E = cosh(mu) e^(v/2); Var = (e^v - 1)(cosh(2 mu) e^v - 1) / 2."""
+    """E = cosh(mu) e^(v/2); Var = (e^v - 1)(cosh(2 mu) e^v - 1) / 2, with
+    cosh(2 mu) e^v - 1 = 2 sinh^2(mu) e^v + (e^v - 1)."""
     mean = jnp.cosh(mu) * jnp.exp(0.5 * v)
-    var = 0.5 * jnp.expm1(v) * (jnp.cosh(2.0 * mu) * jnp.exp(v) - 1.0)
+    grow = jnp.expm1(v)
+    var = 0.5 * grow * (2.0 * jnp.square(jnp.sinh(mu)) * jnp.exp(v) + grow)
     return mean, var
 
 
@@ -173,24 +179,34 @@ def maximum(mu_a, v_a, mu_b, v_b, cov):
 
 
 def clip(mu, v, lo, hi):
-    """X clipped to [lo, hi], from moments of clip(X) - mu (no mu^2 to cancel):
-    e1 = (lo - mu) Phi(a) + (hi - mu) Q(b) + s (phi(a) - phi(b)),
-    e2 = (lo - mu)^2 Phi(a) + (hi - mu)^2 Q(b) + v (P(a<Z<b) + a phi(a) - b phi(b))."""
+    """X clipped to [lo, hi], from the moments of clip(X) - c about c = clip(mu) (nothing
+    cancels whether mu is inside or far outside): with a, b the standardised bounds,
+    E[clip - c] = (lo - c) Phi(a) + (hi - c) Q(b) + (mu - c) P_in + s (phi(a) - phi(b)),
+    E[(clip - c)^2] = (lo - c)^2 Phi(a) + (hi - c)^2 Q(b)
+                      + (mu - c)^2 P_in + 2 (mu - c) s (phi(a) - phi(b)) + v (P_in + a phi(a) - b phi(b))."""
     s = jnp.sqrt(v)
+    c = jnp.clip(mu, lo, hi)
     a, b = (lo - mu) / s, (hi - mu) / s
     pa, qb = normal_cdf(a), normal_sf(b)
     fa, fb = normal_pdf(a), normal_pdf(b)
-    inside = normal_interval(a, b)
-    # a phi(a) -> 0 as a -> -inf; guard the inf * 0 of an infinite bound.
-    afa = jnp.where(jnp.isfinite(a), a * fa, 0.0)
-    bfb = jnp.where(jnp.isfinite(b), b * fb, 0.0)
-    lo_term = jnp.where(jnp.isfinite(lo), (lo - mu) * pa, 0.0)
-    hi_term = jnp.where(jnp.isfinite(hi), (hi - mu) * qb, 0.0)
-    lo_sq = jnp.where(jnp.isfinite(lo), jnp.square(lo - mu) * pa, 0.0)
-    hi_sq = jnp.where(jnp.isfinite(hi), jnp.square(hi - mu) * qb, 0.0)
-    e1 = lo_term + hi_term + s * (fa - fb)
-    e2 = lo_sq + hi_sq + v * (inside + afa - bfb)
-    return mu + e1, e2 - jnp.square(e1)
+    p_in = normal_interval(a, b)
+    # Infinite bounds contribute nothing (guard the inf * 0).
+    finite_lo, finite_hi = jnp.isfinite(lo), jnp.isfinite(hi)
+    dlo = jnp.where(finite_lo, lo - c, 0.0)
+    dhi = jnp.where(finite_hi, hi - c, 0.0)
+    afa = jnp.where(finite_lo, a * fa, 0.0)
+    bfb = jnp.where(finite_hi, b * fb, 0.0)
+    dm = mu - c
+    first = s * (fa - fb)
+    e1 = dlo * pa + dhi * qb + dm * p_in + first
+    e2 = (
+        jnp.square(dlo) * pa
+        + jnp.square(dhi) * qb
+        + jnp.square(dm) * p_in
+        + 2.0 * dm * first
+        + v * (p_in + afa - bfb)
+    )
+    return c + e1, e2 - jnp.square(e1)
 
 
 def erf_(mu, v):
@@ -207,6 +223,49 @@ def erf_(mu, v):
     return mean, jnp.where(small, var_series, var_exact)
 
 
+_TANH_SWITCH = 1.75
+_ETA2 = np.pi**2 / 12.0  # eta(2)
+_ETA4 = 7.0 * np.pi**4 / 720.0  # eta(4)
+
+
+def tanh(mu, v):
+    """tanh has no closed-form Gaussian integral. For sigma < 1.75: Gauss-Hermite with 24 nodes
+    (tanh is analytic in a strip, so the rule converges fast while sigma is moderate). Above:
+    tanh = sign + g with g odd and concentrated near 0, so with p the density of X and p^(k)
+    its derivatives at 0, E[tanh] = erf(mu / (s sqrt 2)) - eta(2) p^(1) - (3/2) eta(4) p^(3) / 6
+    + O(s^-7) and E[sech^2] = 2 p + (pi^2/12) p^(2) + (7 pi^4/120) p^(4) / 24 (the moments of
+    tanh - sign and of sech^2 are values of the Dirichlet eta function). Error at most about
+    4e-3 near the switch, under 1e-4 for sigma <= 1 and 2e-4 for sigma >= 3."""
+    s = jnp.sqrt(v)
+    z, w = hermite_nodes(24)
+    shape = (-1,) + (1,) * jnp.ndim(mu)
+    zs = jnp.asarray(z, jnp.result_type(mu)).reshape(shape)
+    ws = jnp.asarray(w, jnp.result_type(mu)).reshape(shape)
+    s_gh = jnp.minimum(s, _TANH_SWITCH)
+    vals = jnp.tanh(mu + s_gh * zs)
+    gh_mean = jnp.sum(ws * vals, axis=0)
+    gh_var = jnp.sum(ws * jnp.square(vals - gh_mean), axis=0)
+    s_as = jnp.maximum(s, _TANH_SWITCH)
+    a = mu / s_as
+    pdf = normal_pdf(a)
+    he2, he3, he4 = a * a - 1.0, a**3 - 3.0 * a, a**4 - 6.0 * a * a + 3.0
+
+    def p(k, he):  # k-th derivative of the density at 0
+        return he * pdf / s_as ** (k + 1)
+
+    as_mean = erf(a / SQRT2) - _ETA2 * p(1, a) - 1.5 * _ETA4 * p(3, he3) / 6.0
+    sech2 = 2.0 * p(0, 1.0) + (np.pi**2 / 12.0) * p(2, he2) + (7.0 * np.pi**4 / 2880.0) * p(4, he4)
+    as_var = 1.0 - sech2 - jnp.square(as_mean)
+    small = s < _TANH_SWITCH
+    return jnp.where(small, gh_mean, as_mean), jnp.maximum(jnp.where(small, gh_var, as_var), 0.0)
+
+
+def logistic(mu, v):
+    """logistic(x) = (1 + tanh(x / 2)) / 2."""
+    mean, var = tanh(0.5 * mu, 0.25 * v)
+    return 0.5 * (1.0 + mean), 0.25 * var
+
+
 # ---------------------------------------------------------------------------------------------
 # floor / fract / round / rem: piecewise-linear functions on the integer grid.
 # Everything is computed in local coordinates: mu = n0 + r with n0 = floor(mu), r in [0, 1), so
@@ -218,10 +277,10 @@ _FOURIER_TERMS = 6
 
 
 def _interval_sums(r, s, window: int = _WINDOW):
-    """P_k, E[Z 1_k] over the intervals [k, k + 1) of X - n0 (k = -window .. window)."""
+    """P_k, E[Z 1_k] over the intervals [k, k + 1) of X - n0 (k = -window .. window, the
+    outermost ones extended to infinity), for X = n0 + r + s Z."""
     ks = jnp.arange(-window, window + 1, dtype=r.dtype)
-    shape = (-1,) + (1,) * jnp.ndim(r)
-    ks = ks.reshape(shape)
+    ks = ks.reshape((-1,) + (1,) * jnp.ndim(r))
     a = (ks - r) / s
     b = (ks + 1.0 - r) / s
     a = a.at[0].set(-jnp.inf)
@@ -231,6 +290,18 @@ def _interval_sums(r, s, window: int = _WINDOW):
     pdf_b = jnp.where(jnp.isfinite(b), normal_pdf(b), 0.0)
     first = pdf_a - pdf_b  # E[Z 1{a <= Z < b}]
     return ks, prob, first
+
+
+def _window_sawtooth(r, s, offsets, window):
+    """Moments of X - n0 - offset(floor(X) - n0) for X = n0 + r + s Z, where offset(k) is an
+    exact integer per interval (0 on the central one): with D the offset, E = r - E[D] and
+    Var = v - 2 s E[Z D] + Var[D], free of cancellation when the kernel is narrow."""
+    ks, prob, first = _interval_sums(r, s, window)
+    d = offsets(ks)
+    d_mean = jnp.sum(d * prob, axis=0)
+    d_var = jnp.maximum(jnp.sum(jnp.square(d - d_mean) * prob, axis=0), 0.0)
+    zd = jnp.sum(d * first, axis=0)
+    return r - d_mean, jnp.square(s) - 2.0 * s * zd + d_var, d_mean, d_var
 
 
 def floor_fract(mu, v):
@@ -248,12 +319,7 @@ def floor_fract(mu, v):
     s = jnp.sqrt(v)
     # Small-sigma branch (evaluated at a clamped sigma so that both branches stay finite).
     s_small = jnp.minimum(s, _SWITCH_SIGMA)
-    ks, prob, first = _interval_sums(r, s_small)
-    k_mean = jnp.sum(ks * prob, axis=0)
-    k_var = jnp.maximum(jnp.sum(jnp.square(ks) * prob, axis=0) - jnp.square(k_mean), 0.0)
-    zk = jnp.sum(ks * first, axis=0)
-    fract_mean_a = r - k_mean
-    fract_var_a = jnp.square(s_small) - 2.0 * s_small * zk + k_var
+    fract_mean_a, fract_var_a, k_mean, k_var = _window_sawtooth(r, s_small, lambda k: k, _WINDOW)
     # Large-sigma branch.
     v_large = jnp.maximum(v, _SWITCH_SIGMA**2)
     ks_f = jnp.arange(1, _FOURIER_TERMS + 1, dtype=r.dtype).reshape((-1,) + (1,) * jnp.ndim(r))
@@ -295,29 +361,34 @@ def round_(mu, v):
 
 
 def truncated_remainder(mu, v, c):
-    """C's fmod, rem(x, c) = |c| (fract(x / |c|) - 1{x < 0}) almost everywhere.
+    """C's fmod: rem(x, c) = |c| (y - trunc(y)) with y = x / |c|; on [n, n + 1) the offset is
+    trunc = n + 1{n < 0}, so rem is continuous through 0 (rem(x, c) = x for |x| < |c|).
 
-    Mean exact. Variance exact for sigma / |c| < 1 (sums over the nearby intervals, which know the
-    sign of each); for wider kernels the covariance of fract and the sign is neglected."""
+    Exact for sigma / |c| < 1 (sums over the 17 nearest intervals); for wider kernels the mean is
+    exact (|c| (E[fract] - P(y < 0))) and the covariance of fract(y) and the sign is neglected in
+    the variance."""
     c = jnp.abs(c)
     mu_y, v_y = mu / c, v / jnp.square(c)
     s_y = jnp.sqrt(v_y)
-    f_mean, f_var = fract(mu_y, v_y)
-    p_neg = normal_cdf(-mu_y / s_y)
-    # Windowed E[fract(Y) 1{Y < 0}].
-    window = 8
     n0 = jnp.floor(mu_y)
     r = mu_y - n0
     s_w = jnp.minimum(s_y, 1.0)
-    ks, prob, first = _interval_sums(r, s_w, window)
-    negative = (n0 + ks) < 0
-    # On [k, k + 1): fract = r + s Z - k.
-    part = (r - ks) * prob + s_w * first
-    e_fract_neg = jnp.sum(jnp.where(negative, part, 0.0), axis=0)
-    cov = jnp.where(s_y < 1.0, e_fract_neg - f_mean * p_neg, 0.0)
-    mean = c * (f_mean - p_neg)
-    var = jnp.square(c) * (f_var + p_neg * normal_sf(-mu_y / s_y) - 2.0 * cov)
-    return mean, var
+    centre = n0 + (n0 < 0)
+
+    def offsets(k):
+        n = n0 + k
+        return (n + (n < 0)) - centre
+
+    w_mean, w_var, _, _ = _window_sawtooth(r, s_w, offsets, 8)
+    narrow_mean = w_mean + n0 - centre
+    f_mean, f_var = fract(mu_y, v_y)
+    p_neg = normal_cdf(-mu_y / s_y)
+    wide_mean = f_mean - p_neg
+    wide_var = f_var + p_neg * normal_sf(-mu_y / s_y)
+    narrow = s_y < 1.0
+    mean = jnp.where(narrow, narrow_mean, wide_mean)
+    var = jnp.where(narrow, w_var, wide_var)
+    return c * mean, jnp.square(c) * jnp.maximum(var, 0.0)
 
 
 def remainder(mu, v, c):

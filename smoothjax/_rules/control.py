@@ -102,7 +102,7 @@ def _cond_mixture(interp, eqn, index, operands, branches, paths):
     if len(branches) != 2:
         raise UnsupportedPrimitiveError(
             f"`cond` / `switch` with {len(branches)} branches chosen by a smoothed value "
-            f"(at {_compat.user_source(eqn)}): only two-way conditions are supported"
+            f"(at {interp.source_of(eqn)}): only two-way conditions are supported"
         )
     outs0 = interp.eval_jaxpr(branches[0], operands, paths[0])
     outs1 = interp.eval_jaxpr(branches[1], operands, paths[1])
@@ -188,7 +188,7 @@ def _while(interp, eqn, invals, path):
         if is_random(pred):
             raise UnsupportedPrimitiveError(
                 "a `while` loop whose condition depends on a smoothed value (at "
-                f"{_compat.user_source(eqn)}): its trip count must be exact"
+                f"{interp.source_of(eqn)}): its trip count must be exact"
             )
         return pred
 

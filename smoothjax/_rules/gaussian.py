@@ -2,9 +2,9 @@
 and integrates its primitive exactly against it (closed forms in `_closed_forms`).
 
 Where the Gaussian integral does not exist (1/x, log, sqrt and fractional powers, tan) the box
-kernel with the distance-to-singularity truncation is used; for tanh and the logistic, whose
-Gaussian integrals have no closed form, the variance-matched box kernel (the error is still of
-order sigma^4).
+kernel with the distance-to-singularity truncation is used. tanh and the logistic, whose Gaussian
+integrals have no closed form, use Gauss-Hermite quadrature for moderate sigma and an asymptotic
+expansion for wide kernels (see `_closed_forms.tanh`).
 """
 
 from __future__ import annotations
@@ -61,8 +61,8 @@ unary("ceil", cf.ceil)
 unary("erf", cf.erf_)
 unary("square", cf.square)
 unary("one_minus_square", cf.one_minus_square)
-unary("tanh", kf.box_tanh)
-unary("logistic", kf.box_logistic)
+unary("tanh", cf.tanh)
+unary("logistic", cf.logistic)
 
 
 @register_family("round", FAMILY, elementwise=True)

@@ -11,6 +11,7 @@ import numpy as np
 
 from .._math import hermite_nodes
 from .._policy import QUADRATURE_ORDERS
+from .._interpreter import masked_moments
 from .._registry import register_generic_family
 from .._values import is_random
 
@@ -43,10 +44,9 @@ def _moments(node, invals, k):
         axes[real[0]] = axes[real[1]] = 0
     values = jax.vmap(lambda *xs: node.bind(*xs)[0], in_axes=axes)(*args)
     values = values.astype(fdt)
-    wr = weights.reshape((-1,) + (1,) * (values.ndim - 1))
-    mean = jnp.sum(wr * values, axis=0)
-    var = jnp.sum(wr * jnp.square(values - mean), axis=0)
-    return mean, var
+    wr = jnp.broadcast_to(weights.reshape((-1,) + (1,) * (values.ndim - 1)), values.shape)
+    # Nodes outside the primitive's domain (sqrt of a negative node) are left out.
+    return masked_moments(values, jnp.isfinite(values), wr)
 
 
 def _expand(z, like):
