@@ -91,6 +91,13 @@ def cache_key(name: str, width: int, height: int, t: float, samples: int, seed: 
     )
 
 
+def _umask_mode(path: str) -> None:
+    """Give a `mkstemp` file (mode 0600) the permissions an ordinary new file would get."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write `data` to `path` through a temporary file in the same folder and `os.replace`.
 
@@ -103,6 +110,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-")
+    _umask_mode(tmp)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)

@@ -15,6 +15,8 @@ from typing import Any, Mapping
 import numpy as np
 import OpenEXR
 
+from ._cache import _umask_mode
+
 
 class ExrError(OSError):
     """An EXR file could not be read or written (the message names the file)."""
@@ -70,6 +72,7 @@ def write_exr(path: str | os.PathLike, image: Any, *, dtype: str = "float32",
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".exr")
     os.close(fd)
+    _umask_mode(tmp)
     try:
         with OpenEXR.File(hdr, channels) as f:
             f.write(tmp)

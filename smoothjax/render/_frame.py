@@ -5,6 +5,8 @@ block, not the frame); within a block, supersampling is a `fori_loop` that accum
 (r, g, b) sums (faster on XLA:CPU than vmap or an enlarged sample grid). The jitted function
 returns the three planes separately: stacking channels inside jit makes XLA:CPU compute the whole
 shader once per channel (`cpu-performance.md`), so the (H, W, 3) array is assembled in numpy.
+The pixel coordinates enter the jitted function as runtime arrays, and the sample count as a
+traced integer (a new count does not recompile).
 """
 
 from __future__ import annotations
@@ -180,6 +182,10 @@ def render_planar(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: flo
                   samples: int = 1, sigma: float = 0.0, seed: int = 0,
                   block_rows: int | None = None) -> tuple[Any, Any, Any]:
     """Render a frame and return its three planes as jax arrays (for timing; see `render`).
+
+    **Arguments:** as for `render`.
+
+    **Returns:** `(r, g, b)`, three (H, W) float32 jax arrays (not yet transferred or stacked).
 
     !!! Example
         ```python
