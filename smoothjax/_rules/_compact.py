@@ -10,7 +10,7 @@ import jax.numpy as jnp
 from .._registry import register_family
 from .._values import is_random, mean_of, var_of
 from . import _kernel_forms as kf
-from .gaussian import covariance, guarded
+from .gaussian import covariance, guarded, quotient
 
 
 def register_compact(kernel: str) -> None:
@@ -78,6 +78,10 @@ def register_compact(kernel: str) -> None:
             return node.entry.families["gaussian"](node, x, y, **params)
         return [node.output(*power_moments(x, y))]
 
+    @register_family("div", kernel, elementwise=True)
+    def _div(node, a, b, **params):
+        return quotient(node, a, b, truncate)
+
     @register_family("square", kernel, elementwise=True)
     def _square(node, x, **params):
         return [node.output(*guarded(power, x, 2, plain=jnp.square))]
@@ -119,19 +123,26 @@ def register_compact(kernel: str) -> None:
     comparison("le", False, True)
 
     def max_moments(node, a, b):
-        """max(A, B) = B + relu(A - B): the relu under the kernel, and Cov(B, relu(D)) taken as
-        Cov(B, D) P(D > 0) (exact for Gaussians by Stein's lemma)."""
+        """max(c, X) = c + relu(X - c) exactly for an exact c. For two random operands,
+        max(A, B) = B + relu(A - B) with Cov(B, relu(D)) taken as Cov(B, D) P(D > 0) (exact for
+        Gaussians by Stein's lemma, an approximation under a compact kernel)."""
         if not is_random(b):
             a, b = b, a
+        if not is_random(a):
+            positive = b.var > 0
+            vs = jnp.where(positive, b.var, 1.0)
+            r_mean, r_var = kf.relu(b.mean - a, vs, kernel)
+            mean = jnp.where(positive, a + r_mean, jnp.maximum(a, b.mean))
+            return mean, jnp.where(positive, r_var, 0.0)
         diff, var = difference(node, a, b)
         positive = var > 0
         vs = jnp.where(positive, var, 1.0)
         r_mean, r_var = kf.relu(diff, vs, kernel)
         p, _ = kf.step(diff, vs, kernel)
-        cov_bd = (covariance(node, a, b) if is_random(a) else 0.0) - b.var
-        mean = jnp.where(positive, b.mean + r_mean, jnp.maximum(mean_of(a), b.mean))
+        cov_bd = covariance(node, a, b) - b.var
+        mean = jnp.where(positive, b.mean + r_mean, jnp.maximum(a.mean, b.mean))
         total = b.var + r_var + 2.0 * cov_bd * p
-        return mean, jnp.where(positive, total, jnp.where(diff > 0, var_of(a), b.var))
+        return mean, jnp.where(positive, total, jnp.where(diff > 0, a.var, b.var))
 
     @register_family("max", kernel, elementwise=True)
     def _max(node, a, b, **params):

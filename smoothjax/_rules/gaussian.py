@@ -186,21 +186,21 @@ def _mul(node, a, b, **params):
     return [node.output(*product_moments(a.mean, a.var, b.mean, b.var, cov))]
 
 
-def reciprocal_moments(b) -> tuple[Any, Any]:
-    f = lambda y: 1.0 / y  # noqa: E731
-    return kf.truncated_box(f, b.mean, b.var, kf.distance_zero(b.mean))
-
-
-@register_family("div", FAMILY, elementwise=True)
-def _div(node, a, b, **params):
-    """a / b = a (1/b), 1/b from the truncated box; the correlation of a with 1/b is minus that
-    of a with b (1/b decreases where b increases), so x / x comes out near 1."""
-    inv_mean, inv_var = reciprocal_moments(b)
+def quotient(node, a, b, truncate: Callable = kf.truncated_box) -> list:
+    """a / b = a (1/b), 1/b from a truncated compact kernel (the box for this family); the
+    correlation of a with 1/b is minus that of a with b (1/b decreases where b increases), so
+    x / x comes out near 1."""
+    inv_mean, inv_var = truncate(lambda y: 1.0 / y, b.mean, b.var, kf.distance_zero(b.mean))
     if not is_random(a):
         return [node.output(a * inv_mean, jnp.square(a) * inv_var)]
     rho = -node.rho(a, b)
     cov = rho * a.std * jnp.sqrt(inv_var)
     return [node.output(*product_moments(a.mean, a.var, inv_mean, inv_var, cov))]
+
+
+@register_family("div", FAMILY, elementwise=True)
+def _div(node, a, b, **params):
+    return quotient(node, a, b)
 
 
 # -- max, min, clamp -------------------------------------------------------------------------------
