@@ -3,13 +3,15 @@
     python -m smoothjax.render.report timing   [--scenes NAME ...] [--samples 1000] [--json FILE]
     python -m smoothjax.render.report fidelity [--full]
     python -m smoothjax.render.report images   [--out out/scenes] [--scenes NAME ...]
+    python -m smoothjax.render.report smoothed [--policy gaussian] [--size 96 64]
 
 `timing` times, at 480 x 320 on this machine, the no-AA render (median of 5 after a warm-up, with
 min and max), MSAA 8 (median of 5, alternating with no-AA, ratio) and one run of the
 1000-sample ground truth (after a compile-only warm-up: the sample count is a traced argument),
 and stores each ground truth in the cache. `fidelity` prints our scenes against the paper's
 renders. `images` writes PNG previews (no AA, MSAA 8, ground truth from the cache) and one
-paper-style grid per scene.
+paper-style grid per scene. `smoothed` renders every scene through the smoothing transform at
+a small size and prints its error beside the no-AA error.
 """
 
 from __future__ import annotations
@@ -86,15 +88,25 @@ def _fidelity(args) -> int:
     from ._fidelity import ground_truth_fidelity, no_aa_fidelity
     from ..scenes import SHADER_NAMES
 
+    from ._metrics import l2_error
+
+    paper = dict(bricks=0.116, checkerboard=0.164, circles=0.148, color_circles=0.067,
+                 fire=0.129, sin_quadratic=0.128, zigzag=0.118)  # original-renders/README.md
+    extra = " no-AA L2 vs our ground truth (paper's) |" if args.full else ""
     print("| shader | no AA f32, all px | no AA f32, excluded (%) | no AA f64, all | "
-          "no AA f64, w/o discontinuities | ground truth | noise floor |")
-    print("|---|---|---|---|---|---|---|")
+          f"no AA f64, w/o discontinuities | ground truth | noise floor |{extra}")
+    print("|---|---|---|---|---|---|---|" + ("---|" if args.full else ""))
     for shader in SHADER_NAMES:
         r = no_aa_fidelity(shader)
         g = ground_truth_fidelity(shader, n_pixels=None if args.full else 3000)
+        col = ""
+        if args.full:
+            scene = get_scene(shader)
+            err = l2_error(render_plain(scene), render_ground_truth(scene))
+            col = f" {err:.3f} ({paper[shader]:.3f}) |"
         print(f"| {shader} | {r['rmse_all']:.5f} | {r['rmse_excluded']:.5f} "
               f"({100 * r['excluded_fraction']:.2f}%) | {r['rmse64_all']:.5f} | "
-              f"{r['rmse64_excluded']:.5f} | {g['rmse']:.5f} | {g['floor']:.5f} |", flush=True)
+              f"{r['rmse64_excluded']:.5f} | {g['rmse']:.5f} | {g['floor']:.5f} |{col}", flush=True)
     where = "the whole frame" if args.full else "3000 random pixels"
     print(f"(ground truth: our {GROUND_TRUTH_SAMPLES}-sample estimate vs the paper's over {where}; "
           "noise floor: ours vs ours with an independent jitter stream)")
@@ -118,6 +130,31 @@ def _images(args) -> int:
     return 0
 
 
+def _smoothed(args) -> int:
+    import jax.numpy as jnp
+
+    import smoothjax
+
+    from ._metrics import l2_error
+    from ._renderers import render_smoothed
+
+    w, h = args.size
+    print(f"# {w} x {h}, t = 0, policy {args.policy!r}, ground truth {args.samples} samples")
+    print("| scene | nodes | no-AA L2 | smoothed L2 | smoothed max value | trace+compile+run s |")
+    print("|---|---|---|---|---|---|")
+    for name in args.scenes or list_scenes():
+        scene = get_scene(name, width=w, height=h)
+        probe = jnp.zeros((4,), jnp.float32)
+        n_nodes = len(smoothjax.nodes(scene.fn, probe, probe, 0.0, sigma=SIGMA_PX, argnums=(0, 1)))
+        t0 = time.perf_counter()
+        sm = render_smoothed(scene, args.policy)
+        secs = time.perf_counter() - t0
+        gt = render_ground_truth(scene, samples=args.samples, cache=False)
+        print(f"| {name} | {n_nodes} | {l2_error(render_plain(scene), gt):.3f} | "
+              f"{l2_error(sm, gt):.3f} | {np.nanmax(sm):.3g} | {secs:.1f} |", flush=True)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: see the module docstring.
 
@@ -138,8 +175,14 @@ def main(argv: list[str] | None = None) -> int:
     i.add_argument("--out", default="out/scenes")
     i.add_argument("--scenes", nargs="*")
     i.add_argument("--samples", type=int, default=GROUND_TRUTH_SAMPLES)
+    m = sub.add_parser("smoothed", help="the transform on every scene at a small size")
+    m.add_argument("--scenes", nargs="*")
+    m.add_argument("--policy", default="gaussian")
+    m.add_argument("--size", type=int, nargs=2, default=(96, 64))
+    m.add_argument("--samples", type=int, default=512)
     args = parser.parse_args(argv)
-    return {"timing": _timing, "fidelity": _fidelity, "images": _images}[args.command](args)
+    return {"timing": _timing, "fidelity": _fidelity, "images": _images,
+            "smoothed": _smoothed}[args.command](args)
 
 
 if __name__ == "__main__":
