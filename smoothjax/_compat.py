@@ -37,6 +37,18 @@ def canonical_name(primitive: Any) -> str:
     return PRIMITIVE_ALIASES.get(name, name)
 
 
+def bind_equation(eqn: Any, args: Any) -> Any:
+    """Bind an equation's primitive to new arguments, as `jax.core.eval_jaxpr` does.
+
+    `get_bind_params` turns stored parameters into bind parameters (custom_jvp_call's `subfuns`);
+    it returns a dict in current JAX and a `(subfuns, params)` tuple in older releases."""
+    bind_params = eqn.primitive.get_bind_params(eqn.params)
+    if isinstance(bind_params, tuple):
+        subfuns, params = bind_params
+        return eqn.primitive.bind(*subfuns, *args, **params)
+    return eqn.primitive.bind(*args, **bind_params)
+
+
 def is_literal(atom: Any) -> bool:
     return isinstance(atom, Literal)
 

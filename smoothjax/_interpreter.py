@@ -72,7 +72,7 @@ def _uid(path: str, k: int = 0) -> int:
 
 
 def bind(eqn: Any, args: Sequence[Any]) -> list[Any]:
-    out = eqn.primitive.bind(*args, **eqn.params)
+    out = _compat.bind_equation(eqn, args)
     return list(out) if eqn.primitive.multiple_results else [out]
 
 
@@ -542,7 +542,7 @@ def fresh_samples(key: Any, value: Random, slots: int) -> Any:
         u = 0.5 * jax.scipy.special.erfc(-z / np.sqrt(2.0))
         draws = (u < p).astype(value.dtype)
     else:
-        draws = value.mean + jnp.sqrt(value.var) * z
+        draws = value.mean + value.std * z
         draws = draws.astype(value.dtype)
     value.cache[cache_key] = draws
     return draws

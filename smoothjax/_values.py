@@ -59,7 +59,6 @@ class Random:
         mean: Any,
         var: Any | Callable[[], Any],
         *,
-        kind: str = REAL,
         dtype: Any = None,
         samples: Any = None,
         mc_n: Any = None,
@@ -68,8 +67,9 @@ class Random:
     ):
         self.mean = mean
         self._var = var
-        self.kind = kind
         self.dtype = np.dtype(dtype if dtype is not None else jnp.result_type(mean))
+        # Booleans (and integers converted from them) are Bernoulli values whose mean is p.
+        self.kind = REAL if jnp.issubdtype(self.dtype, jnp.floating) else BERNOULLI
         self.samples = samples
         self.mc_n = mc_n
         self.uid = uid
@@ -84,9 +84,12 @@ class Random:
 
     @property
     def std(self) -> Any:
+        """sqrt(var), with a finite gradient where the variance is exactly 0."""
         key = "std"
         if key not in self.cache:
-            self.cache[key] = jnp.sqrt(self.var)
+            var = self.var
+            positive = var > 0
+            self.cache[key] = jnp.where(positive, jnp.sqrt(jnp.where(positive, var, 1.0)), 0.0)
         return self.cache[key]
 
     @property
@@ -125,13 +128,12 @@ def var_of(value: Any) -> Any:
 # Samples and linearisations do not cross: Monte Carlo groups and affine correlations restart
 # inside a loop body.
 def _flatten(value: Random):
-    return (value.mean, value.var), (value.kind, value.dtype.str)
+    return (value.mean, value.var), value.dtype.str
 
 
 def _unflatten(aux, children):
-    kind, dtype = aux
     mean, var = children
-    return Random(mean, var, kind=kind, dtype=np.dtype(dtype))
+    return Random(mean, var, dtype=np.dtype(aux))
 
 
 jax.tree_util.register_pytree_node(Random, _flatten, _unflatten)

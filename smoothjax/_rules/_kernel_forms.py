@@ -20,7 +20,7 @@ from typing import Any, Callable
 import jax.numpy as jnp
 import numpy as np
 
-from .._math import SQRT3, SQRT6, legendre_nodes
+from .._math import SQRT3, SQRT6, legendre_nodes, safe_sqrt
 from . import _series
 
 LAMBDA = 0.5
@@ -58,12 +58,12 @@ def _quadrature(f, mu, half_width, nodes):
 def truncated_box(f: Callable, mu, v, distance, lam: float = LAMBDA):
     """Box kernel with half-width min(sqrt(3) sigma, lam d): at d = 0 it is f(mu), never NaN
     where f(mu) is defined."""
-    r = jnp.minimum(SQRT3 * jnp.sqrt(v), lam * distance)
+    r = jnp.minimum(SQRT3 * safe_sqrt(v), lam * distance)
     return _quadrature(f, mu, r, _box_nodes(jnp.result_type(mu)))
 
 
 def truncated_tent(f: Callable, mu, v, distance, lam: float = LAMBDA):
-    w = jnp.minimum(SQRT6 * jnp.sqrt(v), lam * distance)
+    w = jnp.minimum(SQRT6 * safe_sqrt(v), lam * distance)
     return _quadrature(f, mu, w, _tent_nodes(jnp.result_type(mu)))
 
 
@@ -106,7 +106,7 @@ def box_sin(mu, v):
         second = 0.5 - 0.5 * jnp.cos(2.0 * m) * _sinc(2.0 * r)
         return mean, second - jnp.square(mean)
 
-    return _with_series(closed, jnp.sin, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+    return _with_series(closed, jnp.sin, mu, SQRT3 * safe_sqrt(v), _series.BOX)
 
 
 def box_cos(mu, v):
@@ -115,7 +115,7 @@ def box_cos(mu, v):
         second = 0.5 + 0.5 * jnp.cos(2.0 * m) * _sinc(2.0 * r)
         return mean, second - jnp.square(mean)
 
-    return _with_series(closed, jnp.cos, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+    return _with_series(closed, jnp.cos, mu, SQRT3 * safe_sqrt(v), _series.BOX)
 
 
 def tent_sin(mu, v):
@@ -124,7 +124,7 @@ def tent_sin(mu, v):
         second = 0.5 - 0.5 * jnp.cos(2.0 * m) * jnp.square(_sinc(w))
         return mean, second - jnp.square(mean)
 
-    return _with_series(closed, jnp.sin, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+    return _with_series(closed, jnp.sin, mu, SQRT6 * safe_sqrt(v), _series.TENT)
 
 
 def tent_cos(mu, v):
@@ -133,7 +133,7 @@ def tent_cos(mu, v):
         second = 0.5 + 0.5 * jnp.cos(2.0 * m) * jnp.square(_sinc(w))
         return mean, second - jnp.square(mean)
 
-    return _with_series(closed, jnp.cos, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+    return _with_series(closed, jnp.cos, mu, SQRT6 * safe_sqrt(v), _series.TENT)
 
 
 def _shr(x):
@@ -149,7 +149,7 @@ def box_exp(mu, v):
         var = jnp.exp(2.0 * m) * (_shr(2.0 * r) - jnp.square(_shr(r)))
         return mean, var
 
-    return _with_series(closed, jnp.exp, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+    return _with_series(closed, jnp.exp, mu, SQRT3 * safe_sqrt(v), _series.BOX)
 
 
 def tent_exp(mu, v):
@@ -158,7 +158,7 @@ def tent_exp(mu, v):
         var = jnp.exp(2.0 * m) * (jnp.square(_shr(w)) - jnp.square(_shr(0.5 * w)) ** 2)
         return mean, var
 
-    return _with_series(closed, jnp.exp, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+    return _with_series(closed, jnp.exp, mu, SQRT6 * safe_sqrt(v), _series.TENT)
 
 
 def _kernel_hyperbolic(fn, factor):
@@ -175,22 +175,22 @@ def _kernel_hyperbolic(fn, factor):
 
 def box_sinh(mu, v):
     closed = _kernel_hyperbolic(jnp.sinh, _shr)
-    return _with_series(closed, jnp.sinh, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+    return _with_series(closed, jnp.sinh, mu, SQRT3 * safe_sqrt(v), _series.BOX)
 
 
 def box_cosh(mu, v):
     closed = _kernel_hyperbolic(jnp.cosh, _shr)
-    return _with_series(closed, jnp.cosh, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+    return _with_series(closed, jnp.cosh, mu, SQRT3 * safe_sqrt(v), _series.BOX)
 
 
 def tent_sinh(mu, v):
     closed = _kernel_hyperbolic(jnp.sinh, lambda w: jnp.square(_shr(0.5 * w)))
-    return _with_series(closed, jnp.sinh, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+    return _with_series(closed, jnp.sinh, mu, SQRT6 * safe_sqrt(v), _series.TENT)
 
 
 def tent_cosh(mu, v):
     closed = _kernel_hyperbolic(jnp.cosh, lambda w: jnp.square(_shr(0.5 * w)))
-    return _with_series(closed, jnp.cosh, mu, SQRT6 * jnp.sqrt(v), _series.TENT)
+    return _with_series(closed, jnp.cosh, mu, SQRT6 * safe_sqrt(v), _series.TENT)
 
 
 def _log_cosh(x):
@@ -210,7 +210,7 @@ def box_tanh(mu, v):
         second = 1.0 - (jnp.tanh(a) - jnp.tanh(b)) / (2.0 * r)
         return mean, second - jnp.square(mean)
 
-    return _with_series(closed, jnp.tanh, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+    return _with_series(closed, jnp.tanh, mu, SQRT3 * safe_sqrt(v), _series.BOX)
 
 
 def box_logistic(mu, v):
@@ -240,7 +240,7 @@ def box_erf(mu, v):
         second = (g2(m + r) - g2(m - r)) / (2.0 * r)
         return mean, second - jnp.square(mean)
 
-    return _with_series(closed, erf, mu, SQRT3 * jnp.sqrt(v), _series.BOX)
+    return _with_series(closed, erf, mu, SQRT3 * safe_sqrt(v), _series.BOX)
 
 
 def _homogeneous_sums(a, b, n):
@@ -260,7 +260,7 @@ def box_power(mu, v, n: int):
         mean = h[n] / (n + 1)
         return mean, h[2 * n] / (2 * n + 1) - jnp.square(mean)
 
-    r = SQRT3 * jnp.sqrt(v)
+    r = SQRT3 * safe_sqrt(v)
     return _with_series(closed, lambda x: x**n, mu, r, _series.BOX, scale=jnp.abs(mu))
 
 
@@ -275,12 +275,12 @@ def tent_power(mu, v, n: int):
         mean = moment(m, w, n)
         return mean, moment(m, w, 2 * n) - jnp.square(mean)
 
-    w = SQRT6 * jnp.sqrt(v)
+    w = SQRT6 * safe_sqrt(v)
     return _with_series(closed, lambda x: x**n, mu, w, _series.TENT, scale=jnp.abs(mu))
 
 
 def box_abs(mu, v):
-    r = SQRT3 * jnp.sqrt(v)
+    r = SQRT3 * safe_sqrt(v)
     a = jnp.abs(mu)
     inside = a < r
     rs = jnp.where(r > 0, r, 1.0)
@@ -290,7 +290,7 @@ def box_abs(mu, v):
 
 
 def tent_abs(mu, v):
-    w = SQRT6 * jnp.sqrt(v)
+    w = SQRT6 * safe_sqrt(v)
     a = jnp.abs(mu)
     inside = a < w
     ws = jnp.where(w > 0, w, 1.0)
@@ -315,9 +315,9 @@ def tent_cdf(t):
 def step(mu, v, kernel: str):
     """Bernoulli H(X) under a compact kernel: p = P(X > 0)."""
     if kernel == "box":
-        width, cdf = SQRT3 * jnp.sqrt(v), box_cdf
+        width, cdf = SQRT3 * safe_sqrt(v), box_cdf
     else:
-        width, cdf = SQRT6 * jnp.sqrt(v), tent_cdf
+        width, cdf = SQRT6 * safe_sqrt(v), tent_cdf
     ws = jnp.where(width > 0, width, 1.0)
     p = jnp.where(width > 0, 1.0 - cdf(-mu / ws), (mu > 0).astype(jnp.result_type(mu)))
     return p, p * (1.0 - p)
@@ -333,10 +333,10 @@ def relu(m, v, kernel: str):
     """max(X, 0) under a compact kernel, from the antiderivatives of relu and relu^2; exact
     (m, width-variance) when the kernel lies above 0."""
     if kernel == "box":
-        width = SQRT3 * jnp.sqrt(v)
+        width = SQRT3 * safe_sqrt(v)
         kernel_var = jnp.square(width) / 3.0
     else:
-        width = SQRT6 * jnp.sqrt(v)
+        width = SQRT6 * safe_sqrt(v)
         kernel_var = jnp.square(width) / 6.0
     ws = jnp.where(width > 0, width, 1.0)
     pos = lambda x, p: jnp.maximum(x, 0.0) ** p  # noqa: E731
@@ -364,7 +364,7 @@ def clip(mu, v, lo, hi, kernel: str):
     mirror = (hi - mu) < (mu - lo)
     m = jnp.where(mirror, -mu, mu)
     lo_, hi_ = jnp.where(mirror, -hi, lo), jnp.where(mirror, -lo, hi)
-    width = (SQRT3 if kernel == "box" else SQRT6) * jnp.sqrt(v)
+    width = (SQRT3 if kernel == "box" else SQRT6) * safe_sqrt(v)
     m_lo, _ = relu(m - lo_, v, kernel)
     m_hi, _ = relu(m - hi_, v, kernel)
     e1 = m_lo - m_hi
@@ -437,7 +437,7 @@ def fract_box(mu, v):
     coordinates), and fract is a mixture of two uniforms, exact and without cancellation; wider:
     Appendix C's periodic antiderivative."""
     _, local = _local(mu)
-    r = SQRT3 * jnp.sqrt(v)
+    r = SQRT3 * safe_sqrt(v)
     rs = jnp.where(r > 0, r, 1.0)
     a, b = local - rs, local + rs
     straddles = (a < 0.0) & (b >= 0.0) & (r > 0)
@@ -471,7 +471,7 @@ def fract_tent(mu, v):
     (fract is linear there: exact); for 1/4 <= L < 1/2 move the cut end towards the far end by
     alpha = (L - 1/4) / (1/4). Otherwise the plain tent (Appendix C)."""
     _, local = _local(mu)
-    w = SQRT6 * jnp.sqrt(v)
+    w = SQRT6 * safe_sqrt(v)
     ws = jnp.where(w > 0, w, 1.0)
     a, b = local - ws, local + ws
     length = b - a
@@ -513,7 +513,7 @@ def floor_from_fract(mu, v, fract_fn, kernel: str):
     Var[x] + Var[fract] (the covariance of x and fract is neglected there)."""
     f_mean, f_var = fract_fn(mu, v)
     _, local = _local(mu)
-    width = (SQRT3 if kernel == "box" else SQRT6) * jnp.sqrt(v)
+    width = (SQRT3 if kernel == "box" else SQRT6) * safe_sqrt(v)
     ws = jnp.where(width > 0, width, 1.0)
     cdf = box_cdf if kernel == "box" else tent_cdf
     p_above = jnp.where(width > 0, 1.0 - cdf(-local / ws), (local >= 0).astype(local.dtype))

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._errors import UnsupportedPrimitiveError
 from .._registry import register_family
-from .._math import normal_cdf, normal_sf
+from .._math import normal_cdf, normal_sf, safe_sqrt
 from .._values import is_random, mean_of, var_of
 from . import _closed_forms as cf
 from . import _kernel_forms as kf
@@ -194,7 +194,7 @@ def quotient(node, a, b, truncate: Callable = kf.truncated_box) -> list:
     if not is_random(a):
         return [node.output(a * inv_mean, jnp.square(a) * inv_var)]
     rho = -node.rho(a, b)
-    cov = rho * a.std * jnp.sqrt(inv_var)
+    cov = rho * a.std * safe_sqrt(inv_var)
     return [node.output(*product_moments(a.mean, a.var, inv_mean, inv_var, cov))]
 
 

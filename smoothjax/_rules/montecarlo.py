@@ -5,20 +5,21 @@ Carlo node with the same n contributes its own samples (connected Monte Carlo no
 and share samples); any other random input is sampled afresh from its (mean, variance), with a key
 folded from the user's key and the input's id, so results are reproducible and all the consumers of
 a value see the same draws. If every node is Monte Carlo with n samples the program is MSAA with n
-samples. The mean's standard error is about sqrt(variance / n) (paper eq. 4.12)."""
+samples. The mean's standard error is about sqrt(variance / n) (paper eq. 4.12).
+
+A sample outside the domain of sqrt, log, a fractional power or a division (a fitted Gaussian has
+tails the true input may not) is evaluated at the input's mean instead (`_points`)."""
 
 from __future__ import annotations
 
-import jax
-
 from .._registry import register_generic_family
 from .._values import is_random
+from ._points import evaluate_points
 
 
 def mc_rule(node, *invals, **params):
-    args = [node.samples_of(v) if is_random(v) else v for v in invals]
-    axes = [0 if is_random(v) else None for v in invals]
-    outs = jax.vmap(lambda *xs: node.bind(*xs), in_axes=axes)(*args)
+    points = [node.samples_of(v) if is_random(v) else None for v in invals]
+    outs, _ = evaluate_points(node, invals, points)
     results = []
     for k, samples in enumerate(outs):
         mean, var = node.sample_reduce(samples)

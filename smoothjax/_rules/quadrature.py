@@ -5,15 +5,15 @@ of Monte Carlo noise."""
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._math import hermite_nodes
+from .._math import hermite_nodes, safe_sqrt
 from .._policy import QUADRATURE_ORDERS
 from .._interpreter import masked_moments
 from .._registry import register_generic_family
 from .._values import is_random
+from ._points import evaluate_points
 
 
 def _moments(node, invals, k):
@@ -28,25 +28,25 @@ def _moments(node, invals, k):
         points = [zi.reshape(-1, 1), zj.reshape(-1, 1)]
         weights = np.outer(w, w).reshape(-1)
     weights = jnp.asarray(weights, fdt)
-    args, axes = list(invals), [None] * len(invals)
+    args = [None] * len(invals)
     first = invals[real[0]]
     if len(real) == 1:
         zs = jnp.asarray(points[0][:, 0], fdt)
         args[real[0]] = first.mean + first.std * _expand(zs, first.mean)
-        axes[real[0]] = 0
     else:
         second = invals[real[1]]
         rho = jnp.asarray(node.rho(first, second), fdt)
-        z1 = _expand(jnp.asarray(points[0][:, 0], fdt), first.mean)
-        z2 = _expand(jnp.asarray(points[1][:, 0], fdt), second.mean)
-        args[real[0]] = first.mean + first.std * z1
-        args[real[1]] = second.mean + second.std * (rho * z1 + jnp.sqrt(1.0 - rho**2) * z2)
-        axes[real[0]] = axes[real[1]] = 0
-    values = jax.vmap(lambda *xs: node.bind(*xs)[0], in_axes=axes)(*args)
-    values = values.astype(fdt)
+        z1 = jnp.asarray(points[0][:, 0], fdt)
+        z2 = jnp.asarray(points[1][:, 0], fdt)
+        args[real[0]] = first.mean + first.std * _expand(z1, first.mean)
+        mixed = _expand(z1, second.mean) * rho + _expand(z2, second.mean) * safe_sqrt(1.0 - rho**2)
+        args[real[1]] = second.mean + second.std * mixed
+    outs, valid = evaluate_points(node, invals, args)
+    values = outs[0].astype(fdt)
     wr = jnp.broadcast_to(weights.reshape((-1,) + (1,) * (values.ndim - 1)), values.shape)
     # Nodes outside the primitive's domain (sqrt of a negative node) are left out.
-    return masked_moments(values, jnp.isfinite(values), wr)
+    keep = jnp.isfinite(values) if valid is None else valid & jnp.isfinite(values)
+    return masked_moments(values, keep, wr)
 
 
 def _expand(z, like):
