@@ -10,7 +10,7 @@ with `defsmooth` is its `gaussian` (and `dorn`) rule.
 from __future__ import annotations
 
 import functools
-import itertools
+import re
 from typing import Any, Callable
 
 import jax
@@ -20,7 +20,19 @@ from ._errors import UnsupportedPrimitiveError
 from ._registry import register_family
 from ._values import Moments, Random, is_random
 
-_COUNTER = itertools.count()
+_NAMES: dict[str, "custom_smooth"] = {}
+
+
+def _stable_name(fun: Callable) -> str:
+    """A jit name derived from the function's module and qualified name (stable across runs, so
+    node ids and fingerprints are too); a numeric suffix only if two functions share it."""
+    qual = f"{getattr(fun, '__module__', '')}.{getattr(fun, '__qualname__', 'fn')}"
+    base = "smoothjax_custom_" + re.sub(r"\W", "_", qual).strip("_")
+    name, k = base, 1
+    while name in _NAMES:
+        k += 1
+        name = f"{base}_{k}"
+    return name
 
 
 class custom_smooth:
@@ -52,7 +64,8 @@ class custom_smooth:
         functools.update_wrapper(self, fun)
         self.fun = fun
         self.rule: Callable | None = None
-        self.name = f"smoothjax_custom_{next(_COUNTER)}_{getattr(fun, '__name__', 'fn')}"
+        self.name = _stable_name(fun)
+        _NAMES[self.name] = self
 
         def plain(*args):
             return fun(*args)

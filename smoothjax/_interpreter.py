@@ -296,6 +296,9 @@ class Interpreter:
         rules = families_for(entry, invals)
         node = Node(self, eqn, path, entry, tuple(rules), invals)
         outs = node.evaluate(rules, invals)
+        factor = self.policy.std_factor(node.path)
+        if factor is not None:
+            outs = [_scale_spread(out, factor) for out in outs]
         if entry.name == "floor":
             # Remembered so that x - floor(x) is recognised as fract(x) (its operands are fully
             # dependent; no correlation mode would get its variance right otherwise).
@@ -335,6 +338,21 @@ class Interpreter:
         for out in outs:
             if is_random(out):
                 self.producer[id(out)] = node_index
+
+
+def _scale_spread(value: Random, factor: Any) -> Random:
+    """Multiply a node output's standard deviation by `factor` (samples spread alike)."""
+    samples = value.samples
+    if samples is not None and jnp.issubdtype(samples.dtype, jnp.floating):
+        samples = value.mean + factor * (samples - value.mean)
+    return Random(
+        value.mean,
+        value.var * jnp.square(factor),
+        dtype=value.dtype,
+        samples=samples,
+        mc_n=value.mc_n,
+        uid=value.uid,
+    )
 
 
 def _select(index: Any, options: Sequence[Any]) -> Any:

@@ -104,6 +104,8 @@ class Policy:
       for a uniform policy.
     - `rho`: float array `(num_nodes,)` of calibrated constant correlations (see
       `smoothjax.calibrate`), or `None`.
+    - `std_scale`: float array `(num_nodes,)` of factors on each node's output standard deviation
+      (the variance adjustment), or `None`.
     - `node_paths`: the stable node ids the genome rows belong to (from `smoothjax.nodes`).
     - `uniform`: the gene of a uniform policy, as a `(family, correlation, count)` tuple of ints.
     - `fingerprint`: a fingerprint of the program the policy was made for.
@@ -120,6 +122,7 @@ class Policy:
         genome: Any = None,
         rho: Any = None,
         *,
+        std_scale: Any = None,
         node_paths: Sequence[str] | None = None,
         uniform: tuple[int, int, int] | None = None,
         fingerprint: str | None = None,
@@ -138,6 +141,7 @@ class Policy:
             _check_gene_ranges(genome.reshape(-1, 3))
         self.genome = genome
         self.rho = rho
+        self.std_scale = std_scale
         self.node_paths = tuple(node_paths) if node_paths is not None else None
         self.uniform_gene = tuple(int(v) for v in uniform) if uniform is not None else None
         self.fingerprint = fingerprint
@@ -147,14 +151,15 @@ class Policy:
 
     # -- pytree -----------------------------------------------------------------------------
     def tree_flatten(self):
-        return (self.genome, self.rho), (self.node_paths, self.uniform_gene, self.fingerprint)
+        children = (self.genome, self.rho, self.std_scale)
+        return children, (self.node_paths, self.uniform_gene, self.fingerprint)
 
     @classmethod
     def tree_unflatten(cls, aux, children):
         node_paths, uniform, fingerprint = aux
-        genome, rho = children
+        genome, rho, std_scale = children
         obj = object.__new__(cls)
-        obj.genome, obj.rho = genome, rho
+        obj.genome, obj.rho, obj.std_scale = genome, rho, std_scale
         obj.node_paths, obj.uniform_gene, obj.fingerprint = node_paths, uniform, fingerprint
         obj._row = {path: i for i, path in enumerate(node_paths)} if node_paths else {}
         return obj
@@ -238,11 +243,36 @@ class Policy:
         row = self._row[path]
         return self.rho[row] if not self.is_static else float(np.asarray(self.rho)[row])
 
+    def std_factor(self, path: str) -> Any:
+        """The multiplicative factor on this node's output standard deviation (D10), or None."""
+        if self.std_scale is None or self.is_uniform:
+            return None
+        row = self._row[path]
+        if _is_concrete(self.std_scale):
+            return float(np.asarray(self.std_scale)[row])
+        return jnp.asarray(self.std_scale)[row]
+
     def with_rho(self, rho: Any) -> "Policy":
         if self.is_uniform:
             raise ValueError("constant correlations need a per-node policy (Policy.from_genome)")
+        return self.replace(rho=rho)
+
+    def with_std_scale(self, std_scale: Any) -> "Policy":
+        """The same policy with per-node factors on the output standard deviations (D10's
+        variance adjustment): an array of one factor per node, 1 meaning unchanged."""
+        if self.is_uniform:
+            raise ValueError("variance factors need a per-node policy (Policy.from_genome)")
+        return self.replace(std_scale=std_scale)
+
+    def replace(self, **changes: Any) -> "Policy":
+        fields = {"genome": self.genome, "rho": self.rho, "std_scale": self.std_scale}
+        fields.update(changes)
         return Policy(
-            self.genome, rho, node_paths=self.node_paths, fingerprint=self.fingerprint
+            fields["genome"],
+            fields["rho"],
+            std_scale=fields["std_scale"],
+            node_paths=self.node_paths,
+            fingerprint=self.fingerprint,
         )
 
     def family_names(self) -> list[str]:
@@ -287,6 +317,8 @@ class Policy:
         data["genes"] = [_gene_names(row) for row in np.asarray(self.genome).tolist()]
         if self.rho is not None:
             data["rho"] = [float(r) for r in np.asarray(self.rho)]
+        if self.std_scale is not None:
+            data["std_scale"] = [float(r) for r in np.asarray(self.std_scale)]
         return data
 
     @classmethod
@@ -297,7 +329,10 @@ class Policy:
             return cls(uniform=_gene_row(*data["uniform"]), fingerprint=data.get("fingerprint"))
         genome = np.array([_gene_row(*g) for g in data["genes"]], np.int32).reshape(-1, 3)
         rho = np.asarray(data["rho"], np.float32) if "rho" in data else None
-        return cls(genome, rho, node_paths=data["nodes"], fingerprint=data["fingerprint"])
+        scale = np.asarray(data["std_scale"], np.float32) if "std_scale" in data else None
+        return cls(
+            genome, rho, std_scale=scale, node_paths=data["nodes"], fingerprint=data["fingerprint"]
+        )
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the policy as JSON (atomically: a temporary file renamed into place)."""
