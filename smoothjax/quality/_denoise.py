@@ -22,9 +22,10 @@ which gives exactly the original's weights. `h` and `coarse_h` are given on the 
 byte scale (the values the benchmark uses: 5, 10, 15, 20 and 10). The search radius defaults to
 10, as the paper says; the released code effectively used 5 (`search_radius=5` reproduces it).
 
-The filter is written as a loop over the search rows (`lax.fori_loop`, 2r + 1 iterations), each
-handling all 2r + 1 column offsets and all pixels at once, so it is jittable, has no Python loop
-over pixels, and runs on a GPU where there is one.
+The filter is a `lax.fori_loop` over the (2r + 1)^2 search offsets, each handling every pixel
+at once on planar (C, H, W) arrays (patch distances by separable 5-tap slice sums, exact in
+float32), so it is jittable, has no Python loop over pixels, and runs on a GPU where there is
+one.
 """
 
 from __future__ import annotations
@@ -158,29 +159,27 @@ def nl_means(image: Any, h: Any, *, search_radius: int = 10, patch: int = 5) -> 
     height, width, channels = a.shape
     half = size // 2
     pad = r + half
-    ext = _pad101(a, pad, pad)
-    ref = ext[r: r + height + 2 * half, r: r + width + 2 * half]
+    # Planar (C, H, W): every offset works on whole planes (vectorises better than C last).
+    ext = jnp.moveaxis(_pad101(a, pad, pad), -1, 0)
+    ref = ext[:, r: r + height + 2 * half, r: r + width + 2 * half]
     h2c = jnp.asarray(h, a.dtype) ** 2 * channels
     inv = 1.0 / jnp.maximum(h2c, jnp.finfo(a.dtype).tiny)
     inv_area = 1.0 / (size * size)
     span = 2 * r + 1
 
-    def one_row(dy: Any, carry: tuple[Any, Any]) -> tuple[Any, Any]:
+    def one_offset(k: Any, carry: tuple[Any, Any]) -> tuple[Any, Any]:
         num, den = carry
-        band = lax.dynamic_slice_in_dim(ext, dy, height + 2 * half, axis=0)
-        cand = jnp.stack([band[:, dx: dx + width + 2 * half] for dx in range(span)])
-        d2 = jnp.sum(jnp.square(cand - ref[None]), axis=-1)
-        dist = _box(d2, height, width, size) * inv_area
-        weight = jnp.exp(-dist * inv)
+        cand = lax.dynamic_slice(ext, (0, k // span, k % span),
+                                 (channels, height + 2 * half, width + 2 * half))
+        d2 = jnp.sum(jnp.square(cand - ref), axis=0)
+        weight = jnp.exp(-_box(d2, height, width, size) * inv_area * inv)
         weight = jnp.where(weight < WEIGHT_THRESHOLD, 0.0, weight)
-        centre = cand[:, half: half + height, half: half + width]
-        num = num + jnp.sum(weight[..., None] * centre, axis=0)
-        den = den + jnp.sum(weight, axis=0)
-        return num, den
+        num = num + weight * cand[:, half: half + height, half: half + width]
+        return num, den + weight
 
-    init = (jnp.zeros_like(a), jnp.zeros((height, width), a.dtype))
-    num, den = lax.fori_loop(0, span, one_row, init)
-    out = num / den[..., None]  # den >= 1: the pixel itself has weight 1
+    init = (jnp.zeros((channels, height, width), a.dtype), jnp.zeros((height, width), a.dtype))
+    num, den = lax.fori_loop(0, span * span, one_offset, init)
+    out = jnp.moveaxis(num / den, 0, -1)  # den >= 1: the pixel itself has weight 1
     return out[..., 0] if grey else out
 
 
