@@ -207,9 +207,8 @@ def test_scene_client_matches_the_training_error():
     from smoothjax.scenes import get_scene
 
     scene = get_scene("checkerboard")
-    ts = training_set(scene)
-    n = 300
-    x, y, t, gt = ts.x[:n], ts.y[:n], ts.t[:n], ts.ground_truth[:n]
+    ts = training_set(scene, n_points=300, samples=256, cache=False)
+    x, y, t, gt = ts.x, ts.y, ts.t, ts.ground_truth
     policy, info = adjust_variance(scene.fn, "gaussian", x, y, t, gt, max_steps=40)
     assert info.error_after <= info.error_before
     before = training_error(render_points(
