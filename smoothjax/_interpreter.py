@@ -36,6 +36,7 @@ from ._policy import (
     Gene,
     Policy,
 )
+from ._random import normals, seed_from_key
 from ._registry import PrimitiveRule, control_handler, families_for, lookup, supported_primitives
 from ._values import Random, is_random, mean_of
 
@@ -101,6 +102,7 @@ class Interpreter:
     ):
         self.policy = policy
         self.key = key
+        self.seed = seed_from_key(key)
         self.dynamic = not policy.is_static
         self.num_directions = num_directions
         self.track_lin = track_lin
@@ -400,25 +402,49 @@ class Node:
             self.family = family
             return rules[family](self, *invals, **self.params)
         self.family = None
-        results = {name: rule(self, *invals, **self.params) for name, rule in rules.items()}
-        names = list(results)
+        allowed = set(self.interp.policy.families) | {FALLBACK_FAMILY}
+        names = [name for name in rules if name in allowed]
         # Global family index -> position among this node's families (unsupported -> fallback).
         table = np.array(
             [names.index(f) if f in names else names.index(FALLBACK_FAMILY) for f in FAMILIES],
             np.int32,
         )
         local = jnp.asarray(table)[self.gene.family]
-        outs = []
-        for k in range(len(self.avals)):
-            options = [results[name][k] for name in names]
-            mean = _select(local, [o.mean for o in options])
-            var = _select(local, [o.var for o in options])
-            mc = results.get("mc")
-            samples = mc[k].samples if mc is not None else None
-            is_mc = self.gene.family == FAMILY_INDEX["mc"]
-            mc_n = jnp.where(is_mc, self.n, 0) if mc is not None else None
-            outs.append(self.output(mean, var, k, samples=samples, mc_n=mc_n))
-        return outs
+        # Everything the branches read from their inputs' caches is computed out here, so that no
+        # branch's trace leaves a value behind for another.
+        for v in invals:
+            if is_random(v):
+                _ = v.std
+                if "mc" in names:
+                    fresh_samples(self.interp.seed, v, MAX_SAMPLES)
+        slot_shape = (MAX_SAMPLES,)
+
+        def branch(name):
+            def run():
+                outs = rules[name](self, *invals, **self.params)
+                packed = []
+                for k, out in enumerate(outs):
+                    aval = self.avals[k]
+                    samples = out.samples
+                    if samples is None:
+                        samples = jnp.zeros(slot_shape + tuple(aval.shape), aval.dtype)
+                    packed.append((out.mean, out.var, samples))
+                return packed
+
+            return run
+
+        if len(names) == 1:
+            packed = branch(names[0])()
+        else:
+            # A real conditional: under lax.map only the selected family runs; under vmap JAX
+            # turns it into a select over all of them.
+            packed = lax.switch(local, [branch(name) for name in names])
+        is_mc = self.gene.family == FAMILY_INDEX["mc"]
+        mc_n = jnp.where(is_mc, self.n, 0) if "mc" in names else None
+        return [
+            self.output(mean, var, k, samples=samples if "mc" in names else None, mc_n=mc_n)
+            for k, (mean, var, samples) in enumerate(packed)
+        ]
 
     def output(self, mean: Any, var: Any, k: int = 0, *, samples=None, mc_n=None) -> Random:
         """A Random for output `k`, cast and broadcast to the output's shape."""
@@ -489,7 +515,7 @@ class Node:
         """Samples of a random input: its group's samples when it comes from a Monte Carlo node
         with the same count (connected nodes share samples), fresh draws otherwise."""
         slots = self.slots
-        fresh = fresh_samples(self.interp.key, value, slots)
+        fresh = fresh_samples(self.interp.seed, value, slots)
         if value.samples is None:
             return fresh
         if not self.dynamic and not isinstance(value.mc_n, jax.core.Tracer):
@@ -543,18 +569,15 @@ def masked_moments(values: Any, valid: Any, weights: Any = None) -> tuple[Any, A
     return jnp.where(total > 0, mean, nan), jnp.where(total > 0, var, nan)
 
 
-def fresh_samples(key: Any, value: Random, slots: int) -> Any:
+def fresh_samples(seed: Any, value: Random, slots: int) -> Any:
     """`slots` independent draws from a random value's fitted distribution: a Gaussian for a real
-    value, a Bernoulli for a boolean. Draw i uses `fold_in(fold_in(key, uid), i)`, so the first n
-    draws do not depend on how many slots there are (static and dynamic paths agree)."""
+    value, a Bernoulli for a boolean (counter-based, `_random`); the first n draws do not depend on
+    how many slots there are, so the static and dynamic paths agree."""
     cache_key = ("fresh", slots)
     if cache_key in value.cache:
         return value.cache[cache_key]
-    base = jax.random.fold_in(key, value.uid)
     fdt = jnp.result_type(value.mean)
-    z = jnp.stack(
-        [jax.random.normal(jax.random.fold_in(base, i), value.shape, fdt) for i in range(slots)]
-    )
+    z = normals(seed, value.uid, slots, value.shape, fdt)
     if value.is_bool:
         p = value.mean
         u = 0.5 * jax.scipy.special.erfc(-z / np.sqrt(2.0))

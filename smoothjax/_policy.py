@@ -109,6 +109,8 @@ class Policy:
     - `node_paths`: the stable node ids the genome rows belong to (from `smoothjax.nodes`).
     - `uniform`: the gene of a uniform policy, as a `(family, correlation, count)` tuple of ints.
     - `fingerprint`: a fingerprint of the program the policy was made for.
+    - `families`: the families a dynamic genome may select (default all); the dynamic program
+      computes only these.
 
     !!! Example
         ```python
@@ -126,6 +128,7 @@ class Policy:
         node_paths: Sequence[str] | None = None,
         uniform: tuple[int, int, int] | None = None,
         fingerprint: str | None = None,
+        families: Sequence[str] = FAMILIES,
     ):
         if (genome is None) == (uniform is None):
             raise ValueError("a Policy needs exactly one of `genome` or `uniform`")
@@ -145,6 +148,7 @@ class Policy:
         self.node_paths = tuple(node_paths) if node_paths is not None else None
         self.uniform_gene = tuple(int(v) for v in uniform) if uniform is not None else None
         self.fingerprint = fingerprint
+        self.families = tuple(f for f in FAMILIES if f in families)
         self._row = (
             {path: i for i, path in enumerate(self.node_paths)} if self.node_paths else {}
         )
@@ -152,15 +156,16 @@ class Policy:
     # -- pytree -----------------------------------------------------------------------------
     def tree_flatten(self):
         children = (self.genome, self.rho, self.std_scale)
-        return children, (self.node_paths, self.uniform_gene, self.fingerprint)
+        return children, (self.node_paths, self.uniform_gene, self.fingerprint, self.families)
 
     @classmethod
     def tree_unflatten(cls, aux, children):
-        node_paths, uniform, fingerprint = aux
+        node_paths, uniform, fingerprint, families = aux
         genome, rho, std_scale = children
         obj = object.__new__(cls)
         obj.genome, obj.rho, obj.std_scale = genome, rho, std_scale
         obj.node_paths, obj.uniform_gene, obj.fingerprint = node_paths, uniform, fingerprint
+        obj.families = families
         obj._row = {path: i for i, path in enumerate(node_paths)} if node_paths else {}
         return obj
 
@@ -265,7 +270,12 @@ class Policy:
         return self.replace(std_scale=std_scale)
 
     def replace(self, **changes: Any) -> "Policy":
-        fields = {"genome": self.genome, "rho": self.rho, "std_scale": self.std_scale}
+        fields = {
+            "genome": self.genome,
+            "rho": self.rho,
+            "std_scale": self.std_scale,
+            "families": self.families,
+        }
         fields.update(changes)
         return Policy(
             fields["genome"],
@@ -273,7 +283,13 @@ class Policy:
             std_scale=fields["std_scale"],
             node_paths=self.node_paths,
             fingerprint=self.fingerprint,
+            families=fields["families"],
         )
+
+    def restricted(self, families: Sequence[str]) -> "Policy":
+        """The same genome, declaring that it only ever selects these families: a dynamic program
+        then computes only them (genes naming another family fall back to the Gaussian rule)."""
+        return self.replace(families=families)
 
     def family_names(self) -> list[str]:
         """The family of every node (static genome policies only)."""
