@@ -107,7 +107,6 @@ class Interpreter:
         self.num_directions = num_directions
         self.track_lin = track_lin
         self.recorded: dict[str, NodeInfo] | None = {} if record else None
-        self.producer: dict[int, int] = {}  # id(Random) -> producing node index (for records)
         self.visited: set[str] = set()
         # Source lines of the enclosing calls: equations inside a jnp helper's jit (jnp.where,
         # jnp.clip, %) may carry no user frame of their own.
@@ -316,7 +315,7 @@ class Interpreter:
             return
         aval = _out_avals(node.eqn)[0]
         inputs = sorted(
-            {self.producer[id(v)] for v in invals if is_random(v) and id(v) in self.producer}
+            {v.cache["producer"] for v in invals if is_random(v) and "producer" in v.cache}
         )
         self.recorded[node.path] = NodeInfo(
             index=len(self.recorded),
@@ -333,13 +332,13 @@ class Interpreter:
         if self.recorded is None:
             return
         if node_index is None:  # non-node: pass the producers of the inputs through
-            sources = [self.producer[id(v)] for v in invals if is_random(v) and id(v) in self.producer]
+            sources = [v.cache["producer"] for v in invals if is_random(v) and "producer" in v.cache]
             if not sources:
                 return
             node_index = sources[0]
         for out in outs:
             if is_random(out):
-                self.producer[id(out)] = node_index
+                out.cache["producer"] = node_index
 
 
 def _scale_spread(value: Random, factor: Any) -> Random:

@@ -12,6 +12,8 @@ tails the true input may not) is evaluated at the input's mean instead (`_points
 
 from __future__ import annotations
 
+import jax.numpy as jnp
+
 from .._registry import register_generic_family
 from .._values import is_random
 from ._points import evaluate_points
@@ -19,12 +21,26 @@ from ._points import evaluate_points
 
 def mc_rule(node, *invals, **params):
     points = [node.samples_of(v) if is_random(v) else None for v in invals]
+    _log_correlation(node, invals, points)
     outs, _ = evaluate_points(node, invals, points)
     results = []
     for k, samples in enumerate(outs):
         mean, var = node.sample_reduce(samples)
         results.append(node.output(mean, var, k, samples=samples, mc_n=node.n))
     return results
+
+
+def _log_correlation(node, invals, points) -> None:
+    """For `smoothjax.calibrate`: pooled within-point covariance and variances of the two random
+    operands of a binary node (D4), accumulated on the interpreter."""
+    log = getattr(node.interp, "correlations", None)
+    pairs = [p for v, p in zip(invals, points) if is_random(v) and not v.is_bool]
+    if log is None or len(pairs) != 2:
+        return
+    a, b = (p.astype(jnp.float32) for p in pairs)
+    da, db = a - jnp.mean(a, axis=0), b - jnp.mean(b, axis=0)
+    stats = jnp.stack([jnp.sum(da * db), jnp.sum(da * da), jnp.sum(db * db)])
+    log[node.path] = log.get(node.path, 0.0) + stats
 
 
 register_generic_family("mc", mc_rule, lambda entry, invals: True)

@@ -22,10 +22,10 @@ which gives exactly the original's weights. `h` and `coarse_h` are given on the 
 byte scale (the values the benchmark uses: 5, 10, 15, 20 and 10). The search radius defaults to
 10, as the paper says; the released code effectively used 5 (`search_radius=5` reproduces it).
 
-The filter is a `lax.fori_loop` over the (2r + 1)^2 search offsets, each handling every pixel
-at once on planar (C, H, W) arrays (patch distances by separable 5-tap slice sums, exact in
-float32), so it is jittable, has no Python loop over pixels, and runs on a GPU where there is
-one.
+The filter is a `lax.fori_loop` over half of the (2r + 1)^2 search offsets (the weights are
+symmetric, so each serves two), each handling every pixel at once on planar (C, H, W) arrays
+(patch distances by separable 5-tap slice sums, exact in float32), so it is jittable, has no
+Python loop over pixels, and runs on a GPU where there is one.
 """
 
 from __future__ import annotations
@@ -68,6 +68,7 @@ def _conv_rows(a: Any, n_out: int, stride: int, weights: tuple[float, ...]) -> A
     return sum(w * a[k: k + stride * (n_out - 1) + 1: stride] for k, w in enumerate(weights))
 
 
+@jax.jit
 def pyr_down(image: Any) -> Any:
     """OpenCV's `pyrDown`: 5x5 binomial blur with reflect-101 borders, then every other row and
     column; an (H, W, C) image becomes ((H + 1) // 2, (W + 1) // 2, C).
@@ -92,6 +93,7 @@ def pyr_down(image: Any) -> Any:
     return p[..., 0] if grey else p
 
 
+@functools.partial(jax.jit, static_argnames=("shape",))
 def pyr_up(image: Any, shape: tuple[int, int] | None = None) -> Any:
     """OpenCV's `pyrUp`: zeros inserted between the pixels, then the binomial kernel times 4,
     with reflect-101 borders on the doubled grid; output (2h, 2w) cropped to `shape`.
@@ -129,6 +131,7 @@ def _box(a: Any, n_rows: int, n_cols: int, size: int) -> Any:
     return sum(rows[..., j: j + n_cols] for j in range(size))
 
 
+@functools.partial(jax.jit, static_argnames=("search_radius", "patch"))
 def nl_means(image: Any, h: Any, *, search_radius: int = 10, patch: int = 5) -> Any:
     """Non-local means with OpenCV's `fastNlMeansDenoising` weights, on one float image.
 
@@ -157,29 +160,42 @@ def nl_means(image: Any, h: Any, *, search_radius: int = 10, patch: int = 5) -> 
     if size < 1 or size % 2 == 0:
         raise ValueError(f"patch must be a positive odd size, got {patch}")
     height, width, channels = a.shape
+    if r == 0:
+        return image  # the pixel alone
     half = size // 2
-    pad = r + half
+    # The weight is symmetric: the patch distance of p to p + t equals that of p + t to p, so
+    # w_{-t}(p) = w_t(p - t). Each offset t of one half of the window is computed once, on the
+    # image grown by r on every side, and serves both p -> p + t and p -> p - t: about half the
+    # work of the full (2r + 1)^2 loop, with the same weights.
+    pad = 2 * r + half
     # Planar (C, H, W): every offset works on whole planes (vectorises better than C last).
     ext = jnp.moveaxis(_pad101(a, pad, pad), -1, 0)
-    ref = ext[:, r: r + height + 2 * half, r: r + width + 2 * half]
+    grid_h, grid_w = height + 2 * r, width + 2 * r
+    ref = ext[:, r: r + grid_h + 2 * half, r: r + grid_w + 2 * half]
     h2c = jnp.asarray(h, a.dtype) ** 2 * channels
-    inv = 1.0 / jnp.maximum(h2c, jnp.finfo(a.dtype).tiny)
-    inv_area = 1.0 / (size * size)
-    span = 2 * r + 1
+    scale = (1.0 / (size * size)) / jnp.maximum(h2c, jnp.finfo(a.dtype).tiny)
+    offsets = jnp.asarray(
+        [(dy, dx) for dy in range(r + 1) for dx in range(-r, r + 1) if dy > 0 or dx > 0],
+        jnp.int32).reshape(-1, 2)
 
     def one_offset(k: Any, carry: tuple[Any, Any]) -> tuple[Any, Any]:
         num, den = carry
-        cand = lax.dynamic_slice(ext, (0, k // span, k % span),
-                                 (channels, height + 2 * half, width + 2 * half))
+        dy, dx = offsets[k, 0], offsets[k, 1]
+        cand = lax.dynamic_slice(ext, (0, r + dy, r + dx),
+                                 (channels, grid_h + 2 * half, grid_w + 2 * half))
         d2 = jnp.sum(jnp.square(cand - ref), axis=0)
-        weight = jnp.exp(-_box(d2, height, width, size) * inv_area * inv)
+        weight = jnp.exp(-_box(d2, grid_h, grid_w, size) * scale)
         weight = jnp.where(weight < WEIGHT_THRESHOLD, 0.0, weight)
-        num = num + weight * cand[:, half: half + height, half: half + width]
-        return num, den + weight
+        w_fwd = lax.dynamic_slice(weight, (r, r), (height, width))
+        w_bwd = lax.dynamic_slice(weight, (r - dy, r - dx), (height, width))
+        v_fwd = lax.dynamic_slice(ext, (0, pad + dy, pad + dx), (channels, height, width))
+        v_bwd = lax.dynamic_slice(ext, (0, pad - dy, pad - dx), (channels, height, width))
+        return num + w_fwd * v_fwd + w_bwd * v_bwd, den + w_fwd + w_bwd
 
-    init = (jnp.zeros((channels, height, width), a.dtype), jnp.zeros((height, width), a.dtype))
-    num, den = lax.fori_loop(0, span * span, one_offset, init)
-    out = jnp.moveaxis(num / den, 0, -1)  # den >= 1: the pixel itself has weight 1
+    # The pixel itself: distance 0, weight 1.
+    init = (ext[:, pad: pad + height, pad: pad + width], jnp.ones((height, width), a.dtype))
+    num, den = lax.fori_loop(0, offsets.shape[0], one_offset, init)
+    out = jnp.moveaxis(num / den, 0, -1)
     return out[..., 0] if grey else out
 
 

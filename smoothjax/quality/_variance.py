@@ -222,6 +222,12 @@ def _float_dtype(tree: Any) -> Any:
 def rmse(outputs: Any, target: Any) -> Any:
     """Plain RMSE over every value of two matching pytrees (the generic default loss).
 
+    **Arguments:**
+
+    - `outputs`, `target`: pytrees with the same number of leaves, leaf by leaf of equal shape.
+
+    **Returns:** the RMSE, a traced scalar.
+
     !!! Example
         ```python
         rmse((a, b), (a_true, b_true))
@@ -240,6 +246,13 @@ def clipped_rmse(outputs: Any, target: Any) -> Any:
     """The D12 training error in JAX: RMSE over (n, 3) values, both clipped to [0, 1] with NaN
     as 0. `outputs` is a scene's `(r, g, b)` tuple (or one grey array), `target` an (n, 3) array
     (the `TrainingSet.ground_truth`). Matches `smoothjax.render.training_error`.
+
+    **Arguments:**
+
+    - `outputs`: `(r, g, b)` planes of n values each, or one grey array of n values.
+    - `target`: the (n, 3) reference.
+
+    **Returns:** the RMSE, a traced float32 scalar.
 
     !!! Example
         ```python

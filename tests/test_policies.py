@@ -1,0 +1,139 @@
+"""Per-node policies: presets, genomes, JSON, static against dynamic, populations."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import smoothjax
+from corpus import lighting
+
+
+def scene_like(x, y):
+    """A small shader: lighting, a checker step, a fract ring, a select and a product."""
+    base = lighting(x, y)
+    ring = (jnp.sqrt(x * x + y * y) * 0.2) % 1.0
+    stripes = jnp.where(jnp.sin(x * 0.7) * jnp.cos(y * 0.3) > 0.1, ring, 1.0 - ring)
+    return base * stripes + jnp.floor(y * 0.1) * 0.05, jnp.maximum(x * y * 0.01, 0.2) ** 2
+
+
+XS = jnp.linspace(0.0, 40.0, 64)
+YS = jnp.linspace(3.0, 25.0, 64)
+
+
+@pytest.fixture(scope="module")
+def scene_nodes():
+    return smoothjax.nodes(scene_like, XS, YS, sigma=0.5, argnums=(0, 1))
+
+
+def test_presets():
+    assert smoothjax.Policy.preset("gaussian").uniform_gene[0] == smoothjax.FAMILIES.index("gaussian")
+    mc = smoothjax.Policy.preset("msaa16").uniform_gene
+    assert smoothjax.FAMILIES[mc[0]] == "mc" and smoothjax.SAMPLE_COUNTS[mc[2]] == 16
+    assert smoothjax.Policy.preset("mc4").uniform_gene == mc[:2] + (1,)
+    with pytest.raises(ValueError, match="unknown preset"):
+        smoothjax.Policy.preset("fancy")
+    with pytest.raises(ValueError, match="sample count"):
+        smoothjax.Policy.preset("mc3")
+
+
+def test_nodes_are_stable(scene_nodes):
+    again = smoothjax.nodes(scene_like, XS, YS, sigma=0.5, argnums=(0, 1))
+    other_shape = smoothjax.nodes(scene_like, XS[:5], YS[:5], sigma=0.5, argnums=(0, 1))
+    assert [n.path for n in scene_nodes] == [n.path for n in again] == [n.path for n in other_shape]
+    assert all(n.families and "gaussian" in n.families for n in scene_nodes)
+    assert all(n.source.split(":")[0].endswith(("test_policies.py", "corpus.py")) for n in scene_nodes)
+    assert [n.index for n in scene_nodes] == list(range(len(scene_nodes)))
+
+
+def test_json_round_trip_and_mismatch(scene_nodes, tmp_path):
+    policy = smoothjax.Policy.random(scene_nodes, seed=3)
+    policy = policy.with_rho(np.linspace(-0.5, 0.5, len(scene_nodes)).astype(np.float32))
+    path = tmp_path / "policy.json"
+    policy.save(path)
+    data = json.loads(path.read_text())
+    assert data["jax_version"] == jax.__version__ and data["fingerprint"] == policy.fingerprint
+    loaded = smoothjax.Policy.load(path, scene_nodes)
+    np.testing.assert_array_equal(loaded.genome, policy.genome)
+    np.testing.assert_allclose(loaded.rho, policy.rho)
+    other = smoothjax.nodes(lambda x, y: jnp.sin(x) + y, XS, YS, sigma=0.5, argnums=(0, 1))
+    with pytest.raises(smoothjax.PolicyMismatchError):
+        smoothjax.Policy.load(path, other)
+    with pytest.raises(smoothjax.PolicyMismatchError):
+        smoothjax.smooth(lambda x, y: jnp.sin(x) + y, 0.5, argnums=(0, 1), policy=loaded)(XS, YS)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_static_and_dynamic_agree(scene_nodes, seed):
+    """The same random policy (random families, correlation modes, counts, constant
+    correlations and variance factors) gives the same image through the static path (only the
+    chosen rules traced) and the dynamic path (the genome a runtime argument): 1e-6 relative."""
+    rng = np.random.default_rng(seed)
+    policy = smoothjax.Policy.random(scene_nodes, seed=seed)
+    policy = policy.with_rho(rng.uniform(-0.9, 0.9, len(scene_nodes)).astype(np.float32))
+    policy = policy.with_std_scale(rng.uniform(0.5, 1.5, len(scene_nodes)).astype(np.float32))
+    key = jax.random.PRNGKey(seed)
+
+    def run(p, x, y):
+        return smoothjax.smooth_moments(scene_like, 0.5, argnums=(0, 1), policy=p, key=key)(x, y)
+
+    static = jax.jit(lambda x, y: run(policy, x, y))(XS, YS)
+    dynamic = jax.jit(run)(policy, XS, YS)
+    for s, d in zip(jax.tree_util.tree_leaves(static), jax.tree_util.tree_leaves(dynamic)):
+        np.testing.assert_allclose(np.asarray(d), np.asarray(s), rtol=1e-6, atol=1e-6)
+
+
+def test_population_evaluates_with_one_compilation(scene_nodes):
+    traces = []
+
+    def error(p, x, y):
+        traces.append(1)
+        a, b = smoothjax.smooth(scene_like, 0.5, argnums=(0, 1), policy=p)(x, y)
+        return jnp.mean(jnp.abs(a)) + jnp.mean(b)
+
+    def population(seed):
+        genomes = np.stack([smoothjax.Policy.random(scene_nodes, seed=seed * 100 + i).genome for i in range(40)])
+        return smoothjax.Policy.from_genome(scene_nodes, genomes)
+
+    by_vmap = jax.jit(jax.vmap(error, in_axes=(0, None, None)))
+    by_map = jax.jit(lambda ps, x, y: jax.lax.map(lambda p: error(p, x, y), ps))
+    first, second = population(1), population(2)
+    out_v = [by_vmap(first, XS, YS), by_vmap(second, XS, YS)]
+    assert len(traces) == 1
+    out_m = [by_map(first, XS, YS), by_map(second, XS, YS)]
+    assert len(traces) == 2
+    np.testing.assert_allclose(out_m[0], out_v[0], rtol=1e-5)
+    # Each individual matches its own static program.
+    single = smoothjax.Policy.from_genome(scene_nodes, second.genome[7])
+    np.testing.assert_allclose(float(jax.jit(lambda x, y: error(single, x, y))(XS, YS)), float(out_m[1][7]), rtol=1e-5)
+
+
+def test_restricted_dynamic_policy(scene_nodes):
+    genome = smoothjax.Policy.random(scene_nodes, seed=5, families=("none", "dorn")).genome
+    policy = smoothjax.Policy.from_genome(scene_nodes, genome)
+    run = lambda p: smoothjax.smooth(scene_like, 0.5, argnums=(0, 1), policy=p)(XS, YS)  # noqa: E731
+    full = jax.jit(run)(policy)
+    restricted = jax.jit(run)(policy.restricted(("none", "dorn")))
+    for a, b in zip(full, restricted):
+        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6)
+
+
+def test_calibrated_constant_correlation():
+    """D4: the per-node Pearson correlation of the operands from jittered samples. For
+    a = sin(x), b = sin(x) + 0.1 cos(x) it is close to 1, and the constant mode then gets the
+    variance of a - b right where the zero mode does not."""
+    f = lambda x: jnp.sin(x) - (jnp.sin(x) + 0.1 * jnp.cos(x))  # noqa: E731
+    xs = jnp.linspace(0.0, 3.0, 200)
+    node_list = smoothjax.nodes(f, xs, sigma=0.2)
+    base = smoothjax.Policy.from_genes(node_list, {}, default="gaussian")
+    calibrated = smoothjax.calibrate(f, base, xs, sigma=0.2)
+    sub = [n.index for n in node_list if n.primitive == "sub"][0]
+    assert calibrated.rho[sub] > 0.9
+    constant = calibrated.replace(genome=np.asarray(calibrated.genome).copy())
+    constant.genome[:, 1] = smoothjax.CORRELATIONS.index("constant")
+    truth = 0.01 * 0.04 * np.sin(1.3) ** 2  # Var[-0.1 cos X] ~ 0.01 sin^2(mu) sigma^2
+    _, var_zero = smoothjax.smooth_moments(f, 0.2, policy=base)(1.3)
+    _, var_const = smoothjax.smooth_moments(f, 0.2, policy=constant)(1.3)
+    assert abs(float(var_const) - truth) < 0.1 * abs(float(var_zero) - truth)
