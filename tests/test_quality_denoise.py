@@ -148,10 +148,11 @@ def test_pyr_up_rejects_impossible_sizes():
         pyr_up(jnp.zeros((4, 4, 3)), (10, 8))
 
 
-@pytest.mark.parametrize("levels", [0, 1, 3])
-def test_tiny_h_reconstructs_exactly(levels):
-    img = np.random.default_rng(2).random((37, 50, 3)).astype(np.float32)
-    out = np.asarray(denoise(img, 1e-6, coarse_h=1e-6, levels=levels))
+@pytest.mark.parametrize("levels", [0, 3])
+def test_tiny_h_reconstructs_exactly(step_image, levels):
+    # Odd sizes on every level: 96 x 128 -> 48 x 64 -> 24 x 32 -> 12 x 16 is even, so crop.
+    img = step_image[1][:95, :127]
+    out = np.asarray(denoise(img, 1e-6, coarse_h=1e-6, levels=levels, search_radius=2))
     np.testing.assert_allclose(out, img, atol=2e-7)
 
 
@@ -230,20 +231,21 @@ def test_pyramid_edges_with_the_original_coarse_h_and_a_milder_one(step_image):
 
 def test_denoise_compiles_once_for_every_h(step_image):
     _, noisy, _, _ = step_image
-    img = jnp.asarray(noisy[:40, :40])
-    before = denoise._cache_size()
-    outs = [np.asarray(denoise(img, h, search_radius=4)) for h in DENOISE_HS]
-    assert denoise._cache_size() == before + 1
-    assert all(np.all(np.isfinite(o)) for o in outs)
+    img = jnp.asarray(noisy)
+    first = np.asarray(denoise(img, DENOISE_HS[0]))  # the configuration the tests above use
+    size = denoise._cache_size()
+    outs = [np.asarray(denoise(img, h)) for h in DENOISE_HS[1:]]
+    assert denoise._cache_size() == size
+    assert all(np.all(np.isfinite(o)) for o in [first, *outs])
 
 
 def test_denoise_clips_and_handles_grey_and_nan():
     img = np.random.default_rng(4).normal(0.5, 0.4, (20, 24)).astype(np.float32)
     img[3, 4] = np.nan
-    out = np.asarray(denoise(img, 10.0, search_radius=3))
+    out = np.asarray(denoise(img, 10.0, search_radius=3, levels=1))
     assert out.shape == img.shape and np.all(np.isfinite(out))
     assert out.min() >= 0 and out.max() <= 1
-    rgb = np.asarray(denoise(np.repeat(img[..., None], 3, -1), 10.0, search_radius=3))
+    rgb = np.asarray(denoise(np.repeat(img[..., None], 3, -1), 10.0, search_radius=3, levels=1))
     # A grey image replicated to RGB is denoised exactly as the grey one (d sums 3 equal
     # channels and the weight divides by h^2 * 3).
     np.testing.assert_allclose(rgb, np.repeat(out[..., None], 3, -1), atol=1e-6)

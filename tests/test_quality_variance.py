@@ -202,21 +202,33 @@ def test_error_falls_when_the_sigmas_are_off(wave_problem, start):
     assert 0.7 < 0.5 * (s[0] + s[1]) * s[2] < 1.4
 
 
-def test_scene_client_matches_the_training_error():
-    from smoothjax.render import render_points, training_error, training_set
-    from smoothjax.scenes import get_scene
+def pixel_wave(x, y, t):
+    """A small scene-like pixel function: three channels, one of them leaving [0, 1]."""
+    r = (jnp.sin(K * x) + jnp.sin(K * y + t) > 0.3).astype(jnp.float32)
+    g = 0.5 + 0.7 * jnp.sin(0.5 * x) * jnp.cos(0.4 * y)
+    return r, g, 0.5 * r
 
-    scene = get_scene("checkerboard")
-    ts = training_set(scene, n_points=300, samples=256, cache=False)
-    x, y, t, gt = ts.x, ts.y, ts.t, ts.ground_truth
-    policy, info = adjust_variance(scene.fn, "gaussian", x, y, t, gt, max_steps=40)
-    assert info.error_after <= info.error_before
+
+def test_scene_client_matches_the_training_error():
+    # The scene client on a pixel function (real scenes compile for long: the report command
+    # `python -m smoothjax.quality.report variance` runs them). Its errors are the D12
+    # training errors of the renderer's own evaluation.
+    from smoothjax.render import render_points, training_error, training_set
+
+    ts = training_set(pixel_wave, 40, 30, n_points=300, samples=256, cache=False, name="wave")
+    off = per_node_policy("gaussian", smoothjax.nodes(
+        pixel_wave, ts.x, ts.y, ts.t, sigma=0.5, argnums=(0, 1)))
+    off = off.with_std_scale(np.full(len(off.node_paths), 2.0, np.float32))
+    policy, info = adjust_variance(pixel_wave, off, ts.x, ts.y, ts.t, ts.ground_truth)
     before = training_error(render_points(
-        smoothjax.smooth(scene.fn, 0.5, argnums=(0, 1), policy="gaussian"), x, y, t), gt)
+        smoothjax.smooth(pixel_wave, 0.5, argnums=(0, 1), policy=off), ts.x, ts.y, ts.t),
+        ts.ground_truth)
     after = training_error(render_points(
-        smoothjax.smooth(scene.fn, 0.5, argnums=(0, 1), policy=policy), x, y, t), gt)
+        smoothjax.smooth(pixel_wave, 0.5, argnums=(0, 1), policy=policy), ts.x, ts.y, ts.t),
+        ts.ground_truth)
     assert info.error_before == pytest.approx(before, rel=1e-4)
     assert info.error_after == pytest.approx(after, rel=1e-4)
+    assert info.error_after < 0.5 * info.error_before
     assert policy.std_scale.shape == (len(policy.node_paths),)
     # The adjusted policy survives a JSON round trip.
     again = smoothjax.Policy.from_json(policy.to_json())
