@@ -4,10 +4,9 @@ edges, jit behaviour and the denoised-variant helper."""
 
 from __future__ import annotations
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
-
-import jax.numpy as jnp
 
 from smoothjax.quality import (
     DENOISE_HS,
@@ -193,7 +192,7 @@ def test_nl_means_against_scikit_image(test_image):
 
 
 def test_single_level_nlm_removes_noise_and_keeps_the_edge(step_image):
-    clean, noisy, band, flat = step_image
+    clean, noisy, band, _ = step_image
     out = np.asarray(nl_means(noisy, 0.1, search_radius=10))
     assert rmse(out, clean) < rmse(noisy, clean) / 5  # 0.099 -> 0.009
     assert rmse(out[band], clean[band]) < 0.4 * rmse(noisy[band], clean[band])
@@ -204,7 +203,7 @@ def test_single_level_nlm_removes_noise_and_keeps_the_edge(step_image):
 
 
 def test_pyramid_denoiser_reduces_noise(step_image):
-    clean, noisy, band, flat = step_image
+    clean, noisy, _, flat = step_image
     noisy_err, noisy_flat = rmse(noisy, clean), rmse(noisy[flat], clean[flat])  # 0.099, 0.099
     out = np.asarray(denoise(noisy, 10.0))
     assert out.shape == noisy.shape and out.min() >= 0 and out.max() <= 1
@@ -220,7 +219,7 @@ def test_pyramid_edges_with_the_original_coarse_h_and_a_milder_one(step_image):
     # step spreads over about 15 px, as the original's OpenCV pipeline does: a property of the
     # original's design, kept here. A coarse h of 3 keeps the edge within about 3 px while
     # removing more noise.
-    clean, noisy, band, flat = step_image
+    clean, noisy, band, _ = step_image
     original = np.asarray(denoise(noisy, 10.0))
     assert 10.0 < rise_width(original) < 20.0  # 15.0 measured
     mild = np.asarray(denoise(noisy, 10.0, coarse_h=3.0))
@@ -279,8 +278,8 @@ def test_matches_the_original_opencv_pipeline(test_image):
         for _ in range(3):
             g.append(cv2.pyrDown(g[-1]))
         laps = [g[k] - cv2.pyrUp(g[k + 1], dstsize=g[k].shape[1::-1]) for k in range(3)]
-        enc = lambda lap: np.clip(np.round(0.5 * lap + 128), 0, 255).astype(np.uint8)  # noqa: E731
-        nlm = lambda b, hh: cv2.fastNlMeansDenoising(b, None, hh, 5, window)  # noqa: E731
+        enc = lambda lap: np.clip(np.round(0.5 * lap + 128), 0, 255).astype(np.uint8)
+        nlm = lambda b, hh: cv2.fastNlMeansDenoising(b, None, hh, 5, window)
         top = nlm(np.clip(np.round(g[3]), 0, 255).astype(np.uint8), 10).astype(np.float32)
         for k in (2, 1, 0):
             lap = 2.0 * nlm(enc(laps[k]), h if k == 0 else 10).astype(np.float32) - 256

@@ -12,7 +12,8 @@ hits a `lax.cond` dtype error inside the solver; the objective's value is cast t
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp

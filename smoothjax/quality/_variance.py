@@ -9,7 +9,8 @@ the design here is our own:
   (`Policy.with_std_scale`). The solver works on log-factors `p` (factor = exp(p)), starting at
   `p = 0` (every factor 1), so factors stay positive and a step up or down is symmetric (0.3 and
   3 are as far from 1); a smooth bound keeps them within (1e-3, 1e3) (`max_factor`), since a
-  factor running off to 0 or infinity is never what a variant needs. The factors multiply whatever `std_scale` the policy already has.
+  factor running off to 0 or infinity is never what a variant needs. The factors multiply
+  whatever `std_scale` the policy already has.
 - **Which nodes.** Only nodes whose factor can change the result: a node must produce a variance
   (its family is not `none`) and reach, directly or through sums, a node whose mean depends on
   its inputs' variances (a node whose output goes only to the program's outputs, or only
@@ -35,7 +36,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -436,5 +438,5 @@ def adjust_variance(
         rtol=rtol, atol=atol, max_factor=max_factor, key=key, nodes=nodes)
 
 
-__all__ = ["GROUP_MODES", "VARIANCE_TRANSPARENT", "VarianceAdjustment", "adjust_std_scale", "adjust_variance",
-           "adjustable_nodes", "clipped_rmse", "per_node_policy", "rmse", "variance_groups"]
+__all__ = ["GROUP_MODES", "VARIANCE_TRANSPARENT", "VarianceAdjustment", "adjust_std_scale",
+           "adjust_variance", "adjustable_nodes", "clipped_rmse", "per_node_policy", "rmse", "variance_groups"]

@@ -19,7 +19,8 @@ against the ground-truth render: compare it with the other variants' full-image 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import jax.numpy as jnp
 import numpy as np

@@ -146,8 +146,8 @@ def _variants(args) -> int:
     fn = scene.fn
     gt = np.stack([np.asarray(p) for p in render_planar(fn, w, h, samples=256, sigma=0.5,
                                                         seed=7)], -1)
-    msaa = lambda: render_planar(fn, w, h, samples=args.msaa, sigma=0.5)  # noqa: E731
-    plain = lambda: render_planar(fn, w, h)  # noqa: E731
+    msaa = lambda: render_planar(fn, w, h, samples=args.msaa, sigma=0.5)
+    plain = lambda: render_planar(fn, w, h)
     base = time_render(msaa, label=f"msaa{args.msaa}", runs=5, baseline=plain)
     err = l2_error(np.stack([np.asarray(p) for p in msaa()], -1), gt)
     print(f"# {environment()['device']}; {scene.name} {w}x{h}, 256-sample ground truth")
