@@ -13,7 +13,7 @@ import numpy as np
 from . import _rules  # noqa: F401  (registers every rule)
 from ._errors import PolicyMismatchError
 from ._interpreter import Interpreter, NodeInfo
-from ._policy import CORRELATION_INDEX, Policy, program_fingerprint
+from ._policy import CORRELATION_INDEX, FAMILIES, Policy, program_fingerprint
 from ._values import Random, is_random
 
 PolicyLike = Policy | str | None
@@ -145,12 +145,12 @@ def _broadcastable(small, big) -> bool:
 
 
 def _needs_lin(policy: Policy) -> bool:
+    """Whether values must carry the linearisation (affine correlations, delta nodes)."""
     if not policy.is_static:
         return True
-    affine = CORRELATION_INDEX["affine"]
-    if policy.is_uniform:
-        return policy.uniform_gene[1] == affine
-    return bool(np.any(np.asarray(policy.genome)[:, 1] == affine))
+    affine, delta = CORRELATION_INDEX["affine"], FAMILIES.index("delta")
+    genes = np.asarray(policy.uniform_gene if policy.is_uniform else policy.genome).reshape(-1, 3)
+    return bool(np.any(genes[:, 1] == affine) or np.any(genes[:, 0] == delta))
 
 
 def _inputs(prep: _Prepared, leaves, track_lin: bool) -> list:
@@ -175,7 +175,7 @@ def _inputs(prep: _Prepared, leaves, track_lin: bool) -> list:
     return invals
 
 
-def _run(prep: _Prepared, leaves, policy: Policy, key, record: bool = False):
+def _run(prep: _Prepared, leaves, policy: Policy, key, record: bool = False, scope_nodes=False):
     closed = jax.make_jaxpr(prep.flat_fun)(*leaves)
     track = _needs_lin(policy)
     interp = Interpreter(
@@ -184,6 +184,7 @@ def _run(prep: _Prepared, leaves, policy: Policy, key, record: bool = False):
         num_directions=len(prep.smoothed_leaves),
         track_lin=track,
         record=record,
+        scope_nodes=scope_nodes,
     )
     outs = interp.eval_jaxpr(closed, _inputs(prep, leaves, track), ())
     if not policy.is_uniform and not record:

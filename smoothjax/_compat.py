@@ -134,13 +134,16 @@ _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
 def user_source(eqn: Any) -> str:
     """`file:line (function)` of the innermost user frame that created an equation.
 
-    Frames inside JAX or inside smoothjax are skipped; '<unknown>' when there is none.
+    Frames inside JAX or inside smoothjax's transform (its private `_*` modules) are skipped;
+    smoothjax's scenes are user code. '<unknown>' when there is none.
     """
     traceback = getattr(getattr(eqn, "source_info", None), "traceback", None)
     frames = getattr(traceback, "frames", None) or ()
     for frame in frames:
         path = os.path.abspath(frame.file_name)
-        if path.startswith(_JAX_DIR) or path.startswith(_PACKAGE_DIR):
+        if path.startswith(_JAX_DIR):
+            continue
+        if path.startswith(_PACKAGE_DIR) and os.path.relpath(path, _PACKAGE_DIR).startswith("_"):
             continue
         if os.sep + "jaxlib" + os.sep in path or "<frozen" in path:
             continue

@@ -68,6 +68,30 @@ class NodeInfo:
         return f"n{self.index}:{self.primitive}@{self.source.split(' ')[0].split('/')[-1]}"
 
 
+def _hashable(value: Any) -> Any:
+    try:
+        hash(value)
+        return value
+    except TypeError:
+        if isinstance(value, np.ndarray) and value.size <= 16:
+            return (value.dtype.str, value.shape, value.tobytes())
+        return ("id", id(value))
+
+
+def _cse_key(eqn: Any, invals: list) -> Any:
+    """A key for structurally identical equations on random values (None: do not merge)."""
+    if eqn.primitive.name in ("scan", "while", "cond") or eqn.effects:
+        return None
+    params = tuple(sorted((k, _hashable(v)) for k, v in eqn.params.items()))
+    args = []
+    for v in invals:
+        if is_random(v) or isinstance(v, jax.Array) or isinstance(v, jax.core.Tracer):
+            args.append(("id", id(v)))
+        else:
+            args.append(_hashable(v))
+    return (eqn.primitive.name, params, tuple(args))
+
+
 def _uid(path: str, k: int = 0) -> int:
     return zlib.crc32(f"{path}#{k}".encode()) & 0x7FFFFFFF
 
@@ -99,6 +123,7 @@ class Interpreter:
         num_directions: int = 0,
         track_lin: bool = False,
         record: bool = False,
+        scope_nodes: bool = False,
     ):
         self.policy = policy
         self.key = key
@@ -107,10 +132,16 @@ class Interpreter:
         self.num_directions = num_directions
         self.track_lin = track_lin
         self.recorded: dict[str, NodeInfo] | None = {} if record else None
+        # Trace each node inside a named scope (for `node_costs`).
+        self.scope_nodes = scope_nodes
         self.visited: set[str] = set()
         # Source lines of the enclosing calls: equations inside a jnp helper's jit (jnp.where,
         # jnp.clip, %) may carry no user frame of their own.
         self.source_stack: list[str] = []
+        # Common subexpressions among random values, per jaxpr being walked: the same primitive
+        # and parameters on the same inputs gives the same outputs, which are then structurally
+        # identical (rho = 1). One table per walk, so that no value crosses into another trace.
+        self.cse_stack: list[dict[Any, tuple[list, list]]] = []
 
     def source_of(self, eqn: Any, short: bool = False) -> str:
         text = _compat.user_source_short(eqn) if short else _compat.user_source(eqn)
@@ -138,12 +169,16 @@ class Interpreter:
             env.update(zip(invars, args))
         else:  # an open jaxpr whose constvars come first among the arguments
             env.update(zip(constvars + invars, args, strict=True))
-        for index, eqn in enumerate(jaxpr.eqns):
-            invals = [read(atom) for atom in eqn.invars]
-            outvals = self.eval_eqn(eqn, invals, path + (str(index),))
-            for var, val in zip(eqn.outvars, outvals, strict=True):
-                if not _compat.is_dropvar(var):
-                    env[var] = val
+        self.cse_stack.append({})
+        try:
+            for index, eqn in enumerate(jaxpr.eqns):
+                invals = [read(atom) for atom in eqn.invars]
+                outvals = self.eval_eqn(eqn, invals, path + (str(index),))
+                for var, val in zip(eqn.outvars, outvals, strict=True):
+                    if not _compat.is_dropvar(var):
+                        env[var] = val
+        finally:
+            self.cse_stack.pop()
         return [read(atom) for atom in jaxpr.outvars]
 
     def eval_eqn(self, eqn: Any, invals: list, path: tuple[str, ...]) -> list:
@@ -157,6 +192,16 @@ class Interpreter:
                 return handler(self, eqn, invals, path)
             finally:
                 self.source_stack.pop()
+        table = self.cse_stack[-1] if self.cse_stack else {}
+        key = _cse_key(eqn, invals)
+        if key is not None and key in table:
+            return list(table[key][0])
+        outs = self._eval_rule(name, eqn, invals, path)
+        if key is not None:
+            table[key] = (outs, invals)  # the inputs are kept alive with the key's ids
+        return outs
+
+    def _eval_rule(self, name: str, eqn: Any, invals: list, path: tuple[str, ...]) -> list:
         entry = lookup(name)
         if entry is None or not (entry.structural or entry.linear or entry.families):
             raise UnsupportedPrimitiveError(
@@ -215,6 +260,7 @@ class Interpreter:
         avals = _out_avals(eqn)
         samples, mc_n = self.propagate_samples(eqn, invals, data)
         lins = self.propagate_lin(eqn, invals) if self.track_lin else [None] * len(avals)
+        derived = _DerivedDraws(eqn, invals)
         outs = []
         for k, ((mean, var), aval) in enumerate(zip(moments, avals, strict=True)):
             outs.append(
@@ -228,6 +274,9 @@ class Interpreter:
                     lin=lins[k],
                 )
             )
+            # Fresh draws of an exact function of random inputs are that function of their fresh
+            # draws, so every consumer of x and of x + 1 sees consistent samples.
+            outs[-1].cache["fresh_from"] = (derived, k)
         self._note_producers(eqn, invals, outs, None)
         return outs
 
@@ -296,7 +345,11 @@ class Interpreter:
     def apply_node(self, entry: PrimitiveRule, eqn: Any, invals: list, path: tuple[str, ...]):
         rules = families_for(entry, invals)
         node = Node(self, eqn, path, entry, tuple(rules), invals)
-        outs = node.evaluate(rules, invals)
+        if self.scope_nodes and node.index is not None:
+            with jax.named_scope(f"sjnode_{node.index}"):
+                outs = node.evaluate(rules, invals)
+        else:
+            outs = node.evaluate(rules, invals)
         factor = self.policy.std_factor(node.path)
         if factor is not None:
             outs = [_scale_spread(out, factor) for out in outs]
@@ -568,6 +621,21 @@ def masked_moments(values: Any, valid: Any, weights: Any = None) -> tuple[Any, A
     return jnp.where(total > 0, mean, nan), jnp.where(total > 0, var, nan)
 
 
+class _DerivedDraws:
+    """Fresh draws of the outputs of a non-node equation, from its inputs' fresh draws."""
+
+    def __init__(self, eqn: Any, invals: list):
+        self.eqn, self.invals = eqn, invals
+        self.cache: dict[int, list] = {}
+
+    def draws(self, seed: Any, slots: int) -> list:
+        if slots not in self.cache:
+            args = [fresh_samples(seed, v, slots) if is_random(v) else v for v in self.invals]
+            axes = [0 if is_random(v) else None for v in self.invals]
+            self.cache[slots] = jax.vmap(lambda *a: bind(self.eqn, a), in_axes=axes)(*args)
+        return self.cache[slots]
+
+
 def fresh_samples(seed: Any, value: Random, slots: int) -> Any:
     """`slots` independent draws from a random value's fitted distribution: a Gaussian for a real
     value, a Bernoulli for a boolean (counter-based, `_random`); the first n draws do not depend on
@@ -575,6 +643,11 @@ def fresh_samples(seed: Any, value: Random, slots: int) -> Any:
     cache_key = ("fresh", slots)
     if cache_key in value.cache:
         return value.cache[cache_key]
+    if "fresh_from" in value.cache:
+        derived, k = value.cache["fresh_from"]
+        draws = derived.draws(seed, slots)[k]
+        value.cache[cache_key] = draws
+        return draws
     fdt = jnp.result_type(value.mean)
     z = normals(seed, value.uid, slots, value.shape, fdt)
     if value.is_bool:

@@ -1,6 +1,7 @@
 """The `delta` family: first-order linearisation. The mean is the primitive at the input means;
 the variance is sum_i (df/dx_i)^2 v_i + 2 (df/da)(df/db) cov(a, b), with the partial derivatives
-from `jax.jvp`. Exact for affine parts of a program (camera geometry, D1); blind to the kinks and
+from `jax.jvp` and the covariance from the affine correlation (the operands' gradients with
+respect to the smoothed inputs), so chains of delta nodes propagate the exact Jacobian. Exact for affine parts of a program (camera geometry, D1); blind to the kinks and
 jumps of non-smooth primitives (their derivative is 0 or undefined there)."""
 
 from __future__ import annotations
@@ -34,7 +35,10 @@ def delta_rule(node, *invals, **params):
     var = sum(jnp.square(grads[i]) * invals[i].var for i in real)
     if len(real) == 2:
         a, b = (invals[i] for i in real)
-        cov = node.rho(a, b) * a.std * b.std
+        # Linearisation's own correlation: the affine one (gradients of the unsmoothed operands),
+        # whatever the gene says, so that affine sub-programs come out exactly.
+        rho = 1.0 if a is b else node.affine_rho(a, b)
+        cov = rho * a.std * b.std
         var = var + 2.0 * grads[real[0]] * grads[real[1]] * cov
     return [node.output(means[0], var)]
 

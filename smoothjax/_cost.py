@@ -1,0 +1,154 @@
+"""Operation counts per node and family: what each rule costs in the traced program.
+
+Every node's rule is traced inside a `jax.named_scope` naming the node; counting the equations
+under that scope (and inside the sub-jaxprs they call) attributes the program's operations to
+nodes. Each equation is weighted by its number of output elements relative to the node's output
+(so Monte Carlo with n samples and quadrature with k points cost what they cost) and by a rough
+per-primitive price on this CPU (`cpu-performance.md`: jnp.sin is a scalar libm call, exp and
+log are vectorised, ...). The search's cost model is this table, calibrated on real timings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from typing import Any, Callable, Sequence
+
+import jax
+import numpy as np
+
+from ._policy import FAMILIES, SAMPLE_COUNTS, Policy
+
+# Relative price of one element of each primitive's output.
+PRICES: dict[str, float] = {
+    "sin": 20.0, "cos": 20.0, "tan": 25.0, "atan2": 25.0,
+    "exp": 5.0, "exp2": 5.0, "expm1": 6.0, "log": 5.0, "log1p": 6.0, "log2": 5.0,
+    "pow": 12.0, "erf": 6.0, "erfc": 7.0, "erf_inv": 8.0, "tanh": 5.0, "logistic": 5.0,
+    "sinh": 10.0, "cosh": 10.0, "sqrt": 2.0, "rsqrt": 2.0, "cbrt": 6.0, "div": 2.0,
+    "integer_pow": 2.0,
+}
+_FREE = {"broadcast_in_dim", "reshape", "squeeze", "convert_element_type", "jit", "pjit",
+         "copy", "copy_p", "expand_dims", "iota"}
+_SCOPE = re.compile(r"sjnode_(\d+)")
+
+
+def _price(eqn: Any) -> float:
+    name = eqn.primitive.name
+    if name in _FREE:
+        return 0.0
+    elements = sum(int(np.prod(v.aval.shape, dtype=np.int64)) for v in eqn.outvars
+                   if hasattr(v.aval, "shape"))
+    return PRICES.get(name, 1.0) * max(elements, 1)
+
+
+def _subjaxprs(eqn: Any):
+    for value in eqn.params.values():
+        values = value if isinstance(value, (tuple, list)) else (value,)
+        for v in values:
+            inner = getattr(v, "jaxpr", None)
+            if inner is not None and hasattr(inner, "eqns"):
+                yield inner
+            elif hasattr(v, "eqns"):
+                yield v
+
+
+def attribute(jaxpr: Any, owner: int | None, costs: dict, loops: int = 1) -> None:
+    """Add every equation's price to the node whose scope it is in (sub-jaxprs inherit the
+    scope of the equation that calls them); unscoped work goes to key None."""
+    for eqn in jaxpr.eqns:
+        match = _SCOPE.search(str(eqn.source_info.name_stack))
+        node = int(match.group(1)) if match else owner
+        costs[node] = costs.get(node, 0.0) + _price(eqn) * loops
+        inner_loops = loops * int(eqn.params.get("length", 1)) if eqn.primitive.name == "scan" else loops
+        for inner in _subjaxprs(eqn):
+            attribute(inner, node, costs, inner_loops)
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeCosts:
+    """Priced operations per node, family and count: `table[node, family, count]` (families in
+    `smoothjax.FAMILIES` order, counts in `SAMPLE_COUNTS` order; a family that does not apply
+    to a node costs what its fallback, the Gaussian rule, costs), plus the policy-independent
+    work `base` (exact parts of the program, structural operations)."""
+
+    table: np.ndarray
+    base: float
+    nodes: tuple
+
+    def of(self, genome: Any) -> np.ndarray:
+        """Total priced operations of each genome in a `(..., num_nodes, 3)` array."""
+        genome = np.asarray(genome)
+        idx = np.arange(genome.shape[-2])
+        per_node = self.table[idx, genome[..., 0], genome[..., 2]]
+        return self.base + per_node.sum(axis=-1)
+
+    def summary(self) -> list[dict[str, Any]]:
+        """One row per node: its primitive and the cost of each family (count 8 for mc)."""
+        rows = []
+        for node in self.nodes:
+            row = {"index": node.index, "primitive": node.primitive, "source": node.source}
+            for f, fam in enumerate(FAMILIES):
+                row[fam] = float(self.table[node.index, f, SAMPLE_COUNTS.index(8)])
+            rows.append(row)
+        return rows
+
+
+def node_costs(
+    fun: Callable, *example_args: Any, sigma: Any, argnums: int | Sequence[int] = 0, **kwargs: Any
+) -> NodeCosts:
+    """Price every node under every family (and count) by tracing the static program once per
+    (family, count) with all nodes in that family.
+
+    **Returns:** a `NodeCosts` table.
+
+    !!! Example
+        ```python
+        costs = smoothjax.node_costs(f, xs, sigma=0.5)
+        for row in costs.summary(): print(row)
+        ```
+    """
+    from . import _api
+
+    node_list = _api.nodes(fun, *example_args, sigma=sigma, argnums=argnums, **kwargs)
+    n = len(node_list)
+    table = np.zeros((n, len(FAMILIES), len(SAMPLE_COUNTS)))
+    base_values = []
+    counted = {"mc": range(len(SAMPLE_COUNTS)), "quadrature": (0, 2, 3)}
+    for f, family in enumerate(FAMILIES):
+        for c in counted.get(family, (SAMPLE_COUNTS.index(8),)):
+            policy = Policy.uniform(family, n=SAMPLE_COUNTS[c])
+            costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy)
+            base_values.append(costs.pop(None, 0.0))
+            sizes = np.array([max(int(np.prod(nd.shape)), 1) for nd in node_list], float)
+            column = np.array([costs.get(i, 0.0) for i in range(n)]) / sizes
+            if family in counted:
+                table[:, f, c] = column
+            else:
+                table[:, f, :] = column[:, None]
+    # Counts that were not traced: quadrature count 1 (k = 3) equals count 0; count 4 (k = 7)
+    # equals count 3 (QUADRATURE_ORDER_FOR_COUNT).
+    q = FAMILIES.index("quadrature")
+    table[:, q, 1], table[:, q, 4] = table[:, q, 0], table[:, q, 3]
+    # Families that do not apply fall back to the Gaussian rule.
+    g = FAMILIES.index("gaussian")
+    for node in node_list:
+        for f, family in enumerate(FAMILIES):
+            if family not in node.families:
+                table[node.index, f, :] = table[node.index, g, :]
+    size0 = max(int(np.prod(node_list[0].shape)), 1) if node_list else 1
+    return NodeCosts(table, float(np.median(base_values)) / size0, tuple(node_list))
+
+
+def _traced_costs(fun, args, kwargs, sigma, argnums, policy) -> dict:
+    from . import _api
+
+    prep = _api._Prepared(fun, sigma, argnums, args, kwargs)
+
+    def run(*leaves):
+        outs, _, _ = _api._run(prep, leaves, policy, None, record=True, scope_nodes=True)
+        return [o.mean if hasattr(o, "mean") else o for o in outs]
+
+    closed = jax.make_jaxpr(run)(*prep.flat)
+    costs: dict = {}
+    attribute(closed.jaxpr, None, costs)
+    return costs
