@@ -159,3 +159,21 @@ def user_source_short(eqn: Any) -> str:
     path, _, rest = text.partition(":")
     short = os.sep.join(path.split(os.sep)[-2:])
     return f"{short}:{rest}"
+
+
+def shard_map(fun, mesh, in_specs, out_specs):
+    """`jax.shard_map` (JAX >= 0.7) or `jax.experimental.shard_map.shard_map` before it, with
+    the replication checks off: the smoothed program mixes values that vary over the population
+    (they depend on the genome) with values that do not, inside conditionals."""
+    if hasattr(jax, "shard_map"):
+        try:
+            return jax.shard_map(
+                fun, mesh=mesh, in_specs=in_specs, out_specs=out_specs, check_vma=False
+            )
+        except TypeError:  # pragma: no cover - older keyword
+            return jax.shard_map(
+                fun, mesh=mesh, in_specs=in_specs, out_specs=out_specs, check_rep=False
+            )
+    from jax.experimental.shard_map import shard_map as legacy  # pragma: no cover
+
+    return legacy(fun, mesh, in_specs, out_specs, check_rep=False)

@@ -52,6 +52,8 @@ class NodeInfo:
     - `source`: the user's `file:line (function)` that created it.
     - `shape`, `dtype`: of its (first) output.
     - `inputs`: indices of the nodes whose outputs feed it (through non-node operations).
+    - `random_operands`: how many of its operands are random (2 for the binary nodes whose
+      correlation mode matters).
     """
 
     index: int
@@ -62,6 +64,7 @@ class NodeInfo:
     shape: tuple[int, ...]
     dtype: str
     inputs: tuple[int, ...] = ()
+    random_operands: int = 1
 
     @property
     def id(self) -> str:
@@ -379,6 +382,7 @@ class Interpreter:
             shape=tuple(aval.shape),
             dtype=str(aval.dtype),
             inputs=tuple(inputs),
+            random_operands=sum(1 for v in invals if is_random(v)),
         )
 
     def _note_producers(self, eqn, invals, outs, node_index) -> None:

@@ -1,0 +1,149 @@
+"""Error of a whole population in one compiled program, sharded over the devices.
+
+The genome is a runtime argument of the dynamic smoothed program, so a population is evaluated by
+one compiled function: `lax.map` over the individuals (each node's family a real conditional, so
+only the chosen rules run), inside a `shard_map` that splits the population axis over
+`jax.devices()`. The training inputs and targets are runtime arguments too (as closure constants
+XLA would fold the exact parts of the program at compile time).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec
+
+from .. import _api, _compat
+from .._policy import Policy
+
+Loss = Callable[[Any, Any], Any]
+
+
+def rmse(estimate: Any, target: Any) -> Any:
+    """Root mean square difference over every leaf and element."""
+    pairs = list(zip(jax.tree_util.tree_leaves(estimate), jax.tree_util.tree_leaves(target)))
+    total = sum(jnp.sum(jnp.square(jnp.asarray(e, jnp.float32) - t)) for e, t in pairs)
+    count = sum(int(np.prod(np.shape(t))) for _, t in pairs)
+    return jnp.sqrt(total / count)
+
+
+def clipped_rmse(estimate: Any, target: Any) -> Any:
+    """The shader error (D12): RMSE of values clipped to [0, 1], NaN counted as 0."""
+    def clip(v):
+        v = jnp.asarray(v, jnp.float32)
+        return jnp.clip(jnp.where(jnp.isnan(v), 0.0, v), 0.0, 1.0)
+
+    return rmse(jax.tree_util.tree_map(clip, estimate), jax.tree_util.tree_map(clip, target))
+
+
+class PopulationEvaluator:
+    """`evaluator(genomes)` -> training error of every genome, one compilation in all.
+
+    **Arguments:**
+
+    - `fun`, `sigma`, `argnums`: the function and its smoothing, as for `smoothjax.smooth`.
+    - `train_args`: the training inputs (a tuple of arrays, the arguments of `fun`).
+    - `target`: the reference outputs at the training inputs.
+    - `nodes`: the program's nodes (`smoothjax.nodes`); `rho`: the calibrated constant
+      correlations (or None).
+    - `families`: the families genomes may select (the program computes only these).
+    - `loss`: `loss(estimate, target)` -> scalar (default `rmse`).
+    - `key`: PRNG key for Monte Carlo nodes (the same for every individual: common random
+      numbers make the comparison fair).
+    - `devices`: the devices to shard the population over (default all).
+    """
+
+    def __init__(
+        self,
+        fun: Callable,
+        sigma: Any,
+        argnums: int | Sequence[int],
+        train_args: Sequence[Any],
+        target: Any,
+        nodes: Sequence[Any],
+        *,
+        rho: Any = None,
+        families: Sequence[str],
+        loss: Loss = rmse,
+        key: Any = None,
+        devices: Sequence[Any] | None = None,
+    ):
+        self.devices = list(devices) if devices is not None else jax.devices()
+        self.mesh = Mesh(np.asarray(self.devices), ("pop",))
+        self.paths = tuple(n.path for n in nodes)
+        self.num_nodes = len(nodes)
+        self.train_args = tuple(jnp.asarray(a) for a in train_args)
+        self.target = jax.tree_util.tree_map(jnp.asarray, target)
+        rho = np.zeros(self.num_nodes, np.float32) if rho is None else np.asarray(rho, np.float32)
+        self.rho = jnp.asarray(rho)
+        key = key if key is not None else jax.random.PRNGKey(0)
+        families = tuple(families)
+        paths = self.paths
+
+        def one(genome, rho, args, target):
+            policy = Policy(genome, rho, node_paths=paths, fingerprint=None, families=families)
+            smoothed = _api.smooth(fun, sigma, argnums=argnums, policy=policy, key=key)
+            return loss(smoothed(*args), target)
+
+        def shard(genomes, rho, args, target):
+            return jax.lax.map(lambda g: one(g, rho, args, target), genomes)
+
+        spec = PartitionSpec("pop")
+        replicated = PartitionSpec()
+        mapped = _compat.shard_map(
+            shard,
+            self.mesh,
+            in_specs=(spec, replicated, replicated, replicated),
+            out_specs=spec,
+        )
+        self._fn = jax.jit(mapped)
+        self.calls = 0
+
+    def __call__(self, genomes: np.ndarray) -> np.ndarray:
+        genomes = np.asarray(genomes, np.int32)
+        count = genomes.shape[0]
+        shards = len(self.devices)
+        padded = -(-count // shards) * shards
+        if padded != count:  # repeat the last individual to fill every device
+            genomes = np.concatenate([genomes, np.repeat(genomes[-1:], padded - count, 0)])
+        errors = self._fn(jnp.asarray(genomes), self.rho, self.train_args, self.target)
+        self.calls += 1
+        return np.asarray(errors, np.float64)[:count]
+
+
+def sampled_ground_truth(
+    fun: Callable,
+    sigma: Any,
+    argnums: int | Sequence[int],
+    args: Sequence[Any],
+    *,
+    samples: int = 1000,
+    seed: int = 0,
+) -> Any:
+    """E[fun(x + sigma Z)] at the given inputs by Monte Carlo with `samples` draws (the search's
+    reference when none is given), accumulated in a loop so memory stays bounded."""
+    prep = _api._Prepared(fun, sigma, argnums, tuple(args), {})
+    leaves = [jnp.asarray(v) for v in prep.flat]
+    smoothed = prep.smoothed_leaves
+    key = jax.random.PRNGKey(seed)
+
+    def sample(k):
+        keys = jax.random.split(jax.random.fold_in(key, k), len(smoothed))
+        jittered = list(leaves)
+        for sub, i in zip(keys, smoothed):
+            z = jax.random.normal(sub, jnp.shape(leaves[i]), jnp.result_type(leaves[i]))
+            jittered[i] = leaves[i] + jnp.asarray(prep.sigmas[i], z.dtype) * z
+        return jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.float32), prep.flat_fun(*jittered))
+
+    @jax.jit
+    def run():
+        first = sample(0)
+        total = jax.lax.fori_loop(
+            1, samples, lambda k, acc: jax.tree_util.tree_map(jnp.add, acc, sample(k)), first
+        )
+        return jax.tree_util.tree_map(lambda v: v / samples, total)
+
+    return run()

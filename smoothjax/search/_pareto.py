@@ -1,0 +1,66 @@
+"""Pareto frontiers of (time, error) and Pareto ranks (the original's section 8)."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+NAN_ERROR = 1e100
+
+
+def _clean(values: Sequence[float]) -> np.ndarray:
+    arr = np.asarray(values, dtype=np.float64)
+    return np.where(np.isfinite(arr), arr, NAN_ERROR)
+
+
+def frontier_indices(times: Sequence[float], errors: Sequence[float]) -> list[int]:
+    """Indices of the Pareto frontier: sort by (time, error) and keep each point whose error is
+    strictly lower than that of the last point kept (NaN and inf count as 1e100).
+
+    !!! Example
+        ```python
+        frontier_indices([1, 2, 3], [0.5, 0.6, 0.1])  # [0, 2]
+        ```
+    """
+    t, e = _clean(times), _clean(errors)
+    order = np.lexsort((e, t))
+    kept, best = [], np.inf
+    for i in order:
+        if e[i] < best:
+            kept.append(int(i))
+            best = e[i]
+    return kept
+
+
+def pareto_ranks(times: Sequence[float], errors: Sequence[float], rng: np.random.Generator) -> np.ndarray:
+    """Rank 0 for the frontier, 1 for the frontier of the rest, and so on (fronts peeled in
+    turn), plus a random fraction in [0, 1) that breaks ties at random."""
+    t, e = _clean(times), _clean(errors)
+    ranks = np.full(len(t), -1, dtype=np.int64)
+    remaining = np.arange(len(t))
+    level = 0
+    while remaining.size:
+        front = remaining[frontier_indices(t[remaining], e[remaining])]
+        ranks[front] = level
+        remaining = np.setdiff1d(remaining, front)
+        level += 1
+    return ranks + rng.random(len(t))
+
+
+def dominates(front_a: Sequence[tuple[float, float]], front_b: Sequence[tuple[float, float]]) -> bool:
+    """True if every point of `front_b` is weakly dominated by some point of `front_a` (at most
+    its time and at most its error)."""
+    return all(any(ta <= tb and ea <= eb for ta, ea in front_a) for tb, eb in front_b)
+
+
+def error_at_time(front: Sequence[tuple[float, float]], time: float) -> float:
+    """The frontier's best error within the time budget (inf when nothing fits)."""
+    errs = [e for t, e in front if t <= time]
+    return min(errs) if errs else float("inf")
+
+
+def time_at_error(front: Sequence[tuple[float, float]], error: float) -> float:
+    """The frontier's least time that reaches the error (inf when nothing does)."""
+    times = [t for t, e in front if e <= error]
+    return min(times) if times else float("inf")

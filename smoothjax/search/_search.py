@@ -1,0 +1,445 @@
+"""The genetic search for the Pareto frontier of run time against error (paper section 5).
+
+`prepare` builds everything a search needs once (nodes, reference outputs, constant
+correlations, the population evaluator, the timer and the calibrated cost model); `run` runs the
+genetic algorithm (restarts x generations, checkpointed after every generation) and returns the
+frontier over every individual ever evaluated, with every frontier point timed for real.
+`search` does both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import time
+from typing import Any, Callable, Sequence
+
+import jax
+import numpy as np
+
+from .. import _api
+from .._cost import node_costs
+from .._interpreter import NodeInfo
+from .._policy import CORRELATIONS, FAMILIES, SAMPLE_COUNTS, Policy, write_json_atomic
+from . import _checkpoint
+from ._cost_model import CostModel, StaticTimer
+from ._evaluate import Loss, PopulationEvaluator, rmse, sampled_ground_truth
+from ._genetic import (
+    GeneticConfig,
+    Operators,
+    genome_key,
+    initial_guesses,
+    initial_population,
+    next_generation,
+)
+from ._pareto import frontier_indices, pareto_ranks
+from ._progress import Progress
+
+
+@dataclasses.dataclass
+class FrontierPoint:
+    """One program on a frontier: its policy, its time (seconds and relative to no
+    antialiasing), its training error, whether the time was measured (not predicted), and a label
+    ("msaa8", "gaussian", or the restart and generation that found it)."""
+
+    policy: Policy
+    seconds: float
+    relative_time: float
+    error: float
+    measured: bool
+    label: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "label": self.label,
+            "seconds": self.seconds,
+            "relative_time": self.relative_time,
+            "error": self.error,
+            "measured": self.measured,
+            "policy": self.policy.to_json(),
+        }
+
+
+@dataclasses.dataclass
+class Setup:
+    """Everything a search on one function needs, built once by `prepare`."""
+
+    fun: Callable
+    sigma: Any
+    argnums: Any
+    nodes: list[NodeInfo]
+    rho: np.ndarray
+    evaluator: PopulationEvaluator
+    timer: StaticTimer
+    cost_model: CostModel
+    families: tuple[str, ...]
+    key: Any
+    train_args: tuple
+    target: Any
+    loss: Loss
+    devices: Any
+    prepare_s: float
+
+    def policy(self, genome: np.ndarray) -> Policy:
+        return Policy.from_genome(self.nodes, np.asarray(genome, np.int32), rho=self.rho)
+
+    def with_families(self, families: Sequence[str]) -> "Setup":
+        """The same setup whose evaluator only computes `families` (a restricted search, such
+        as the Dorn-only baseline: a smaller compiled program)."""
+        families = tuple(f for f in FAMILIES if f in families)
+        evaluator = PopulationEvaluator(
+            self.fun, self.sigma, self.argnums, self.train_args, self.target, self.nodes,
+            rho=self.rho, families=families, loss=self.loss, key=self.key, devices=self.devices,
+        )
+        return dataclasses.replace(self, evaluator=evaluator, families=families)
+
+    def errors(self, genomes: Sequence[np.ndarray]) -> np.ndarray:
+        return self.evaluator(np.stack(genomes))
+
+
+def prepare(
+    fun: Callable,
+    sigma: Any,
+    train_args: Sequence[Any],
+    *,
+    argnums: int | Sequence[int] = 0,
+    target: Any = None,
+    time_args: Sequence[Any] | None = None,
+    loss: Loss = rmse,
+    families: Sequence[str] = FAMILIES,
+    key: Any = None,
+    cache_dir: str | os.PathLike | None = None,
+    ground_truth_samples: int = 1000,
+    calibrate_rho: bool = True,
+    devices: Sequence[Any] | None = None,
+    calibration: Sequence[str] | None = None,
+    timing_runs: int = 5,
+) -> Setup:
+    """Build a search's evaluator, timer and cost model.
+
+    **Arguments:**
+
+    - `fun`, `sigma`, `argnums`: the function and its smoothing, as for `smoothjax.smooth`.
+    - `train_args`: the training inputs (the arguments of `fun`, arrays of training points).
+    - `target`: the reference outputs there; None: `ground_truth_samples` Monte Carlo samples.
+    - `time_args`: the input on which programs are timed (default `train_args`).
+    - `loss`: the training error (`rmse`; `clipped_rmse` for shaders).
+    - `families`: the families genes may take.
+    - `key`: PRNG key for Monte Carlo nodes.
+    - `cache_dir`: where measured timings are cached (JSON).
+    - `calibrate_rho`: estimate the constant correlations (D4) from jittered training inputs.
+    - `devices`: the devices to shard populations over (default all).
+    - `calibration`: the uniform presets timed to fit the cost model (default every allowed
+      family and MSAA 2 to 32).
+
+    **Returns:** a `Setup`.
+    """
+    start = time.perf_counter()
+    train_args = tuple(train_args)
+    time_args = tuple(time_args) if time_args is not None else train_args
+    families = tuple(f for f in FAMILIES if f in families)
+    nodes = _api.nodes(fun, *train_args, sigma=sigma, argnums=argnums)
+    if target is None:
+        target = sampled_ground_truth(fun, sigma, argnums, train_args, samples=ground_truth_samples)
+    rho = np.zeros(len(nodes), np.float32)
+    if calibrate_rho and "constant" in CORRELATIONS:
+        subset = tuple(_head(a, 512) for a in train_args)
+        base = Policy.from_genome(nodes, np.zeros((len(nodes), 3), np.int32))
+        rho = np.asarray(_api.calibrate(fun, base, *subset, sigma=sigma, argnums=argnums, key=key).rho)
+    evaluator = PopulationEvaluator(
+        fun, sigma, argnums, train_args, target, nodes, rho=rho, families=families, loss=loss,
+        key=key, devices=devices,
+    )
+    cache_path = None
+    if cache_dir is not None:
+        cache_path = os.path.join(os.fspath(cache_dir), f"timings-{_api.fingerprint(nodes)}.json")
+    timer = StaticTimer(fun, sigma, argnums, time_args, nodes, rho=rho, key=key,
+                        cache_path=cache_path, runs=timing_runs)
+    costs = node_costs(fun, *(_head(a, 64) for a in time_args), sigma=sigma, argnums=argnums)
+    guesses, labels, _ = initial_guesses(len(nodes), GeneticConfig(families=families))
+    if calibration is not None:
+        guesses = [g for g, label in zip(guesses, labels) if label in calibration]
+    model = CostModel.calibrate(costs, timer, guesses)
+    return Setup(
+        fun, sigma, argnums, nodes, rho, evaluator, timer, model, families, key, train_args,
+        target, loss, devices, time.perf_counter() - start,
+    )
+
+
+def _head(a: Any, n: int) -> Any:
+    return a[:n] if np.ndim(a) >= 1 else a
+
+
+@dataclasses.dataclass
+class SearchResult:
+    """The outcome of a search.
+
+    - `frontier`: `FrontierPoint`s, fastest first, every time measured.
+    - `genomes`, `errors`, `predicted_relative`, `labels`: every individual evaluated.
+    - `shares`: the share of frontier nodes per family and per correlation mode (the paper's
+      Table 2; correlation over the nodes with two random operands).
+    - `validation`: the cost model against real timings (Spearman's rank correlation), if run.
+    - `elapsed_s`, `evaluations`: wall time of `run` and number of population evaluations.
+    """
+
+    frontier: list[FrontierPoint]
+    genomes: np.ndarray
+    errors: np.ndarray
+    predicted_relative: np.ndarray
+    labels: list[str]
+    shares: dict[str, dict[str, float]]
+    validation: dict[str, Any] | None
+    elapsed_s: float
+    evaluations: int
+    config: GeneticConfig
+    plain_seconds: float
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "frontier": [p.as_dict() for p in self.frontier],
+            "shares": self.shares,
+            "validation": self.validation,
+            "elapsed_s": self.elapsed_s,
+            "evaluations": self.evaluations,
+            "individuals": int(len(self.errors)),
+            "config": self.config.as_dict(),
+            "plain_seconds": self.plain_seconds,
+        }
+
+    def save(self, path: str | os.PathLike) -> None:
+        """The frontier (policies included) and the search statistics as JSON, atomically."""
+        write_json_atomic(path, self.summary())
+
+
+def _config_hash(setup: Setup, config: GeneticConfig) -> str:
+    text = json.dumps({"config": config.as_dict(), "program": _api.fingerprint(setup.nodes)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run(
+    setup: Setup,
+    config: GeneticConfig | None = None,
+    *,
+    checkpoint: str | os.PathLike | None = None,
+    progress: bool = True,
+    validate: int = 0,
+    retime: bool = True,
+    stop_after: int | None = None,
+) -> SearchResult:
+    """Run the genetic search.
+
+    **Arguments:**
+
+    - `setup`: from `prepare` (or `Setup.with_families`).
+    - `config`: a `GeneticConfig` (default: population 40, 20 generations, 3 restarts); its
+      `families` are intersected with the setup's.
+    - `checkpoint`: an npz path written after every generation; a run with the same setup and
+      config resumes from it and ends with the same frontier as an uninterrupted run.
+    - `progress`: print a progress bar on stderr.
+    - `validate`: time this many random evaluated individuals for real and report the cost
+      model's rank correlation.
+    - `retime`: time every frontier point for real (until the frontier is all measured).
+    - `stop_after`: stop after this many population evaluations (for tests of resumption).
+
+    **Returns:** a `SearchResult`.
+    """
+    config = config or GeneticConfig()
+    config = dataclasses.replace(config, families=tuple(f for f in config.families if f in setup.families))
+    start = time.perf_counter()
+    ops = Operators(setup.nodes, config)
+    model = setup.cost_model
+    state = _resume(checkpoint, setup, config)
+    total = config.restarts * config.generations
+    bar = Progress(total, label="search", enabled=progress)
+    evaluations = 0
+    while state["restart"] < config.restarts:
+        rng = state["rng"]
+        if state["population"] is None:
+            state["population"] = initial_population(ops, rng, state["seen"])
+        population = state["population"]
+        errors = setup.errors(population)
+        evaluations += 1
+        times = model.relative(np.stack(population))
+        r, g = state["restart"], state["generation"]
+        state["genomes"].extend(population)
+        state["errors"].extend(errors.tolist())
+        state["labels"].extend(_labels(population, ops, r, g))
+        state["generation"] += 1
+        if state["generation"] >= config.generations:
+            state["restart"] += 1
+            state["generation"] = 0
+            state["population"] = None
+            state["rng"] = np.random.default_rng(config.seed + state["restart"])
+        else:
+            ranks = pareto_ranks(times, errors, rng)
+            state["population"] = next_generation(population, ranks, ops, rng, state["seen"])
+        if checkpoint is not None:
+            _save(checkpoint, setup, config, state)
+        done = r * config.generations + g + 1
+        all_errors = np.asarray(state["errors"])
+        front = frontier_indices(model.relative(np.stack(state["genomes"])), all_errors)
+        bar.update(done, restart=f"{r + 1}/{config.restarts}", best=f"{np.nanmin(all_errors):.4f}",
+                   frontier=len(front))
+        if stop_after is not None and evaluations >= stop_after:
+            bar.close()
+            raise SearchInterrupted(evaluations)
+    bar.close()
+    genomes = np.stack(state["genomes"])
+    errors = np.asarray(state["errors"])
+    labels = state["labels"]
+    frontier = _final_frontier(setup, genomes, errors, labels, retime)
+    validation = None
+    if validate:
+        picks = np.random.default_rng(config.seed + 1000).choice(len(genomes), size=min(validate, len(genomes)), replace=False)
+        validation = model.validate(setup.timer, [genomes[i] for i in picks])
+    return SearchResult(
+        frontier=frontier,
+        genomes=genomes,
+        errors=errors,
+        predicted_relative=model.relative(genomes),
+        labels=labels,
+        shares=shares(setup.nodes, [p.policy for p in frontier]),
+        validation=validation,
+        elapsed_s=time.perf_counter() - start,
+        evaluations=evaluations,
+        config=config,
+        plain_seconds=model.plain_seconds,
+    )
+
+
+class SearchInterrupted(RuntimeError):
+    """Raised by `run(..., stop_after=k)` after k evaluations (tests of resumption)."""
+
+
+def _labels(population, ops: Operators, restart: int, generation: int) -> list[str]:
+    guesses = {genome_key(g): label for g, label in zip(ops.guesses, ops.guess_labels)}
+    return [guesses.get(genome_key(p), f"r{restart}g{generation}") for p in population]
+
+
+def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool) -> list[FrontierPoint]:
+    """The frontier over every individual, with its times measured for real: re-time the
+    frontier's members until every member of the recomputed frontier is measured."""
+    unique: dict[bytes, int] = {}
+    for i, g in enumerate(genomes):
+        unique.setdefault(genome_key(g), i)
+    index = np.asarray(sorted(unique.values()))
+    model = setup.cost_model
+    seconds = model.seconds(genomes[index])
+    measured = np.zeros(len(index), bool)
+    for _ in range(10 if retime else 0):
+        front = frontier_indices(seconds, errors[index])
+        todo = [i for i in front if not measured[i]]
+        if not todo:
+            break
+        for i in todo:
+            seconds[i] = setup.timer.seconds(genomes[index[i]])
+            measured[i] = True
+    front = frontier_indices(seconds, errors[index])
+    points = []
+    for i in front:
+        g = genomes[index[i]]
+        points.append(FrontierPoint(
+            policy=setup.policy(g),
+            seconds=float(seconds[i]),
+            relative_time=float(seconds[i] / model.plain_seconds),
+            error=float(errors[index[i]]),
+            measured=bool(measured[i]),
+            label=labels[index[i]],
+        ))
+    return points
+
+
+def shares(nodes: Sequence[NodeInfo], policies: Sequence[Policy]) -> dict[str, dict[str, float]]:
+    """Table 2: the share of nodes per family (after the fallback for families a node does not
+    support) and of two-operand nodes per correlation mode, over `policies`."""
+    fam_counts = dict.fromkeys(FAMILIES, 0)
+    corr_counts = dict.fromkeys(CORRELATIONS, 0)
+    for policy in policies:
+        genome = np.asarray(policy.genome)
+        for node in nodes:
+            family = FAMILIES[int(genome[node.index, 0])]
+            family = family if family in node.families else "gaussian"
+            fam_counts[family] += 1
+            if node.random_operands == 2 and family not in ("mc", "none"):
+                corr_counts[CORRELATIONS[int(genome[node.index, 1])]] += 1
+    def normalise(counts):
+        total = sum(counts.values())
+        return {k: (v / total if total else 0.0) for k, v in counts.items()}
+    return {"families": normalise(fam_counts), "correlations": normalise(corr_counts)}
+
+
+def _fresh_state(config: GeneticConfig) -> dict[str, Any]:
+    return {
+        "restart": 0, "generation": 0, "population": None,
+        "rng": np.random.default_rng(config.seed), "seen": set(),
+        "genomes": [], "errors": [], "labels": [],
+    }
+
+
+def _save(path, setup: Setup, config: GeneticConfig, state: dict) -> None:
+    meta = {
+        "config_hash": _config_hash(setup, config),
+        "restart": state["restart"],
+        "generation": state["generation"],
+        "rng": state["rng"].bit_generator.state,
+        "labels": state["labels"],
+        "has_population": state["population"] is not None,
+    }
+    n = len(setup.nodes)
+    arrays = {
+        "genomes": np.asarray(state["genomes"], np.int32).reshape(-1, n, 3),
+        "errors": np.asarray(state["errors"], np.float64),
+        "population": np.asarray(state["population"] if state["population"] is not None else np.zeros((0, n, 3)), np.int32),
+    }
+    _checkpoint.save(path, meta, **arrays)
+
+
+def _resume(path, setup: Setup, config: GeneticConfig) -> dict[str, Any]:
+    state = _fresh_state(config)
+    loaded = _checkpoint.load(path) if path is not None else None
+    if loaded is None:
+        return state
+    meta, arrays = loaded
+    if meta.get("config_hash") != _config_hash(setup, config):
+        return state  # another search: start afresh (the file is overwritten)
+    rng = np.random.default_rng()
+    rng.bit_generator.state = meta["rng"]
+    genomes = [g for g in arrays["genomes"]]
+    population = [p for p in arrays["population"]] if meta["has_population"] else None
+    seen = {genome_key(g) for g in genomes} | {genome_key(p) for p in (population or [])}
+    state.update(
+        restart=meta["restart"], generation=meta["generation"], population=population, rng=rng,
+        seen=seen, genomes=genomes, errors=list(arrays["errors"]), labels=list(meta["labels"]),
+    )
+    return state
+
+
+def search(
+    fun: Callable,
+    sigma: Any,
+    train_args: Sequence[Any],
+    *,
+    config: GeneticConfig | None = None,
+    checkpoint: str | os.PathLike | None = None,
+    progress: bool = True,
+    validate: int = 0,
+    **prepare_kwargs: Any,
+) -> SearchResult:
+    """Search per-node approximations of `fun`'s smoothed program for the Pareto frontier of
+    run time against error (`prepare` then `run`; see both for the arguments).
+
+    !!! Example
+        ```python
+        result = smoothjax.search.search(f, 0.5, (xs,), config=GeneticConfig(population=8,
+                                         generations=3, restarts=1))
+        for point in result.frontier:
+            print(point.relative_time, point.error, point.policy.describe())
+        ```
+    """
+    setup = prepare(fun, sigma, train_args, **prepare_kwargs)
+    return run(setup, config, checkpoint=checkpoint, progress=progress, validate=validate)
+
+
+
