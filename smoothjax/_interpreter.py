@@ -567,21 +567,21 @@ class Node:
             return SAMPLE_COUNTS[self.gene.count]
         return jnp.asarray(SAMPLE_COUNTS, jnp.int32)[self.gene.count]
 
-    def samples_of(self, value: Random) -> Any:
-        """Samples of a random input: its group's samples when it comes from a Monte Carlo node
-        with the same count (connected nodes share samples), fresh draws otherwise."""
+    def samples_of(self, value: Random) -> tuple[Any, Any]:
+        """Samples of a random input, and whether they are fresh: its group's samples when it
+        comes from a Monte Carlo node with the same count (connected nodes share samples), fresh
+        draws from its fitted distribution otherwise. Freshness is True, False, or a traced
+        flag (dynamic policies)."""
         slots = self.slots
         fresh = fresh_samples(self.interp.seed, value, slots)
-        if value.samples is None:
-            return fresh
+        if value.samples is None or value.samples.shape[0] != slots:
+            return fresh, True
         if not self.dynamic and not isinstance(value.mc_n, jax.core.Tracer):
-            if value.mc_n == self.n and value.samples.shape[0] == slots:
-                return value.samples
-            return fresh
-        if value.samples.shape[0] != slots:
-            return fresh
+            if value.mc_n == self.n:
+                return value.samples, False
+            return fresh, True
         same = value.mc_n == self.n
-        return jnp.where(same, value.samples, fresh)
+        return jnp.where(same, value.samples, fresh), ~same
 
     def sample_reduce(self, samples: Any) -> tuple[Any, Any]:
         """(mean, biased variance) over the first n sample slots.

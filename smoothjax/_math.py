@@ -78,14 +78,30 @@ def legendre_nodes(k: int) -> tuple[np.ndarray, np.ndarray]:
 
 def owen_t(h: Any, a: Any, order: int = 16) -> Any:
     """Owen's T function T(h, a) = 1/(2 pi) int_0^a exp(-h^2 (1 + x^2) / 2) / (1 + x^2) dx, for
-    0 <= a <= 1, by Gauss-Legendre quadrature (the integrand is smooth and bounded there)."""
+    0 <= a <= 1, by Gauss-Legendre quadrature (the integrand is smooth and bounded there),
+    unrolled so that XLA:CPU fuses it into elementwise code."""
     x, w = legendre_nodes(order)
-    x = jnp.asarray(x, jnp.result_type(h))
-    w = jnp.asarray(w, jnp.result_type(h))
-    t = a[..., None] * x
-    one_plus = 1.0 + jnp.square(t)
-    vals = jnp.exp(-0.5 * jnp.square(h)[..., None] * one_plus) / one_plus
-    return a * jnp.sum(w * vals, axis=-1) / (2.0 * np.pi)
+    half_h2 = -0.5 * jnp.square(h)
+    total = 0.0
+    for xi, wi in zip(x.tolist(), w.tolist()):
+        one_plus = 1.0 + jnp.square(a * xi)
+        total = total + wi * jnp.exp(half_h2 * one_plus) / one_plus
+    return a * total / (2.0 * np.pi)
+
+
+def normal_tails(z: Any) -> tuple[Any, Any]:
+    """(Phi(z), 1 - Phi(z)) with one erfc: the smaller of the two is the accurate tail."""
+    tail = 0.5 * erfc(jnp.abs(z) / SQRT2)
+    below = z < 0
+    return jnp.where(below, tail, 1.0 - tail), jnp.where(below, 1.0 - tail, tail)
+
+
+def interval_from_tails(cdf_a: Any, sf_a: Any, cdf_b: Any, sf_b: Any, a: Any, b: Any) -> Any:
+    """P(a <= Z < b) from the tails at both ends, choosing the form without cancellation."""
+    upper = sf_a - sf_b
+    lower = cdf_b - cdf_a
+    middle = 1.0 - cdf_a - sf_b
+    return jnp.maximum(jnp.where(a >= 0, upper, jnp.where(b <= 0, lower, middle)), 0.0)
 
 
 __all__ = [

@@ -17,6 +17,9 @@ from jax import lax
 from .._math import (
     SQRT2,
     hermite_nodes,
+    interval_from_tails,
+    legendre_nodes,
+    normal_tails,
     SQRT_2_OVER_PI,
     erf,
     erfc,
@@ -49,9 +52,17 @@ def cos(mu, v):
     return mean, var
 
 
+def _log_expm1(v):
+    """log(e^v - 1) for v > 0 without overflow: v + log1p(-e^-v) for v > 1 (expm1 overflows at
+    v = 89 in float32, long before exp(2 mu + v) (e^v - 1) does when mu is very negative)."""
+    big = v > 1.0
+    small = jnp.log(jnp.expm1(jnp.where(big, 1.0, v)))
+    return jnp.where(big, v + jnp.log1p(-jnp.exp(-jnp.where(big, v, 1.0))), small)
+
+
 def _exp_var(mu, v):
     # exp(2 mu + v) (e^v - 1), summed in the exponent so that inf * 0 never happens.
-    return jnp.exp(2.0 * mu + v + jnp.log(jnp.expm1(v)))
+    return jnp.exp(2.0 * mu + v + _log_expm1(v))
 
 
 def exp(mu, v):
@@ -67,9 +78,28 @@ def exp2(mu, v):
     return exp(mu * ln2, v * ln2 * ln2)
 
 
+def _log_abs_sinh(x):
+    """log|sinh(x)| for x != 0, without overflow for large |x|."""
+    ax = jnp.abs(x)
+    big = ax >= 1.0
+    small = jnp.log(jnp.sinh(jnp.where(big, 1.0, ax)))
+    large = ax - np.log(2.0) + jnp.log1p(-jnp.exp(-2.0 * jnp.where(big, ax, 1.0)))
+    return jnp.where(big, large, small)
+
+
 def sinh(mu, v):
-    """E = sinh(mu) e^(v/2); Var = (e^v - 1)(cosh(2 mu) e^v + 1) / 2."""
-    mean = jnp.sinh(mu) * jnp.exp(0.5 * v)
+    """E = sinh(mu) e^(v/2); Var = (e^v - 1)(cosh(2 mu) e^v + 1) / 2. Where e^(v/2) overflows
+    the mean is sign(mu) exp(log|sinh mu| + v/2): 0 at mu = 0 (not 0 * inf = NaN), and finite
+    for tiny means."""
+    half = 0.5 * v
+    cap = 0.5 * float(np.log(jnp.finfo(jnp.result_type(mu)).max))
+    huge = half > cap
+    plain = jnp.sinh(mu) * jnp.exp(jnp.where(huge, 0.0, half))
+    nonzero = mu != 0
+    logged = jnp.sign(mu) * jnp.exp(
+        _log_abs_sinh(jnp.where(nonzero, mu, 1.0)) + jnp.where(huge, half, 0.0)
+    )
+    mean = jnp.where(huge, jnp.where(nonzero, logged, 0.0), plain)
     var = 0.5 * jnp.expm1(v) * (jnp.cosh(2.0 * mu) * jnp.exp(v) + 1.0)
     return mean, var
 
@@ -83,31 +113,25 @@ def cosh(mu, v):
     return mean, var
 
 
-def _excess_moments(mu, v, n: int):
-    """d_k = E[X^k] - mu^k for k = 0..n, by d_k = mu d_(k-1) + (k-1) v m_(k-2).
+def _excess_moments(mu, v, n: int) -> dict[int, Any]:
+    """d_k = E[X^k] - mu^k for k = 0..n, by d_k = mu d_(k-1) + (k-1) v m_(k-2) (with the raw
+    moments m_k = mu m_(k-1) + (k-1) v m_(k-2)).
 
     The recurrence never forms binomial coefficients (they overflow float32 for the specular
-    exponents 25 and 50, whose variances need moments of degree 100)."""
+    exponents 25 and 50, whose variances need moments of degree 100). It is unrolled: a few hundred
+    elementwise operations that XLA fuses into one loop are much faster on a CPU than a rolled
+    loop over whole-frame arrays."""
     zero = jnp.zeros_like(mu + v)
-    if n <= 24:
-        ds, ms = [zero, zero], [jnp.ones_like(zero), mu + zero]
-        for k in range(2, n + 1):
-            ds.append(mu * ds[-1] + (k - 1) * v * ms[-2])
-            ms.append(mu * ms[-1] + (k - 1) * v * ms[-2])
-        return ds
-    # Long recurrences run in a loop to keep the traced program small.
-    def body(k, state):
-        d_prev, m_prev, m_prev2, d_store = state
-        kf = k.astype(zero.dtype)
-        d = mu * d_prev + (kf - 1) * v * m_prev2
-        m = mu * m_prev + (kf - 1) * v * m_prev2
-        d_store = d_store.at[k].set(d)
-        return d, m, m_prev, d_store
-
-    store = jnp.zeros((n + 1,) + jnp.shape(zero), zero.dtype)
-    state = (zero, mu + zero, jnp.ones_like(zero), store)
-    _, _, _, store = lax.fori_loop(2, n + 1, body, state)
-    return store
+    ds = {0: zero, 1: zero}
+    m_prev2, m_prev = jnp.ones_like(zero), mu + zero
+    d_prev = zero
+    for k in range(2, n + 1):
+        coef = (k - 1) * v
+        d_k = mu * d_prev + coef * m_prev2
+        m_k = mu * m_prev + coef * m_prev2
+        ds[k] = d_k
+        d_prev, m_prev2, m_prev = d_k, m_prev, m_k
+    return ds
 
 
 def integer_power(mu, v, n: int):
@@ -157,10 +181,15 @@ def relu(m, v):
     """E[max(D, 0)] = m Phi + s phi, Var from the truncated moments without cancellation:
     m^2 Phi Q + v Phi - m s phi (1 - 2 Q) - v phi^2 (Q = 1 - Phi, at alpha = m / s)."""
     s = jnp.sqrt(v)
-    alpha = m / s
+    # Beyond |alpha| = 40, Phi is 0 or 1 and phi is 0 in every float format: clipping keeps
+    # alpha finite (m / s overflows float32 for m = 1e30, s = 1e-12), and the variance, written
+    # as v times a function of alpha, has no m^2 Phi Q = inf * 0.
+    alpha = jnp.clip(m / s, -40.0, 40.0)
     cdf, sf, pdf = normal_cdf(alpha), normal_sf(alpha), normal_pdf(alpha)
     mean = m * cdf + s * pdf
-    var = jnp.square(m) * cdf * sf + v * cdf - m * s * pdf * (1.0 - 2.0 * sf) - v * jnp.square(pdf)
+    var = v * (
+        jnp.square(alpha) * cdf * sf + cdf - alpha * pdf * (1.0 - 2.0 * sf) - jnp.square(pdf)
+    )
     return mean, var
 
 
@@ -172,7 +201,7 @@ def maximum(mu_a, v_a, mu_b, v_b, cov):
     t2s = jnp.where(ok, t2, 1.0)
     m = mu_a - mu_b
     r_mean, r_var = relu(m, t2s)
-    cdf = normal_cdf(m / jnp.sqrt(t2s))
+    cdf = normal_cdf(jnp.clip(m / jnp.sqrt(t2s), -40.0, 40.0))
     mean = jnp.where(ok, mu_b + r_mean, jnp.maximum(mu_a, mu_b))
     var = jnp.where(ok, v_b + r_var + 2.0 * (cov - v_b) * cdf, jnp.where(m > 0, v_a, v_b))
     return mean, var
@@ -186,7 +215,10 @@ def clip(mu, v, lo, hi):
                       + (mu - c)^2 P_in + 2 (mu - c) s (phi(a) - phi(b)) + v (P_in + a phi(a) - b phi(b))."""
     s = jnp.sqrt(v)
     c = jnp.clip(mu, lo, hi)
-    a, b = (lo - mu) / s, (hi - mu) / s
+    # Standardised bounds beyond +-40 change nothing (Phi is 0 or 1, phi is 0) but would overflow
+    # (1e30 / 1e-12 in float32) and give a * phi(a) = inf * 0.
+    a = jnp.clip((lo - mu) / s, -40.0, 40.0)
+    b = jnp.clip((hi - mu) / s, -40.0, 40.0)
     pa, qb = normal_cdf(a), normal_sf(b)
     fa, fb = normal_pdf(a), normal_pdf(b)
     p_in = normal_interval(a, b)
@@ -198,15 +230,33 @@ def clip(mu, v, lo, hi):
     bfb = jnp.where(finite_hi, b * fb, 0.0)
     dm = mu - c
     first = s * (fa - fb)
-    e1 = dlo * pa + dhi * qb + dm * p_in + first
-    e2 = (
-        jnp.square(dlo) * pa
-        + jnp.square(dhi) * qb
-        + jnp.square(dm) * p_in
-        + 2.0 * dm * first
-        + v * (p_in + afa - bfb)
+    inner1 = dm * p_in + first  # E[(X - c) 1_in]
+    inner2 = jnp.square(dm) * p_in + 2.0 * dm * first + v * (p_in + afa - bfb)  # E[(X - c)^2 1_in]
+    # Where the interval is narrow against sigma those terms cancel (a kernel 1e8 wide over
+    # [0, 1] loses every digit of v E[Z^2 1_in]; a mean 1e6 away adds dm^2 P_in): there the two
+    # integrals over [lo, hi] come from Gauss-Legendre in x, with x - c formed from the bounds.
+    narrow = (b - a) < 1.0
+    n1, n2 = _narrow_interval_moments(
+        jnp.where(narrow, a, 0.0), jnp.where(narrow, b, 1.0),
+        jnp.where(narrow, lo - c, 0.0), jnp.where(narrow, hi - lo, 0.0),
     )
+    e1 = dlo * pa + dhi * qb + jnp.where(narrow, n1, inner1)
+    e2 = jnp.square(dlo) * pa + jnp.square(dhi) * qb + jnp.where(narrow, n2, inner2)
     return c + e1, e2 - jnp.square(e1)
+
+
+def _narrow_interval_moments(a, b, lo_minus_c, width):
+    """E[(X - c) 1{lo < X < hi}] and E[(X - c)^2 1{...}] for X = mu + s Z with standardised
+    bounds a, b (0 <= b - a <= 1), by 8-point Gauss-Legendre over the interval (the integrands
+    are entire there: the rule is exact to rounding)."""
+    x, w = legendre_nodes(8)
+    first = second = 0.0
+    for xi, wi in zip(x.tolist(), w.tolist()):
+        dens = (b - a) * wi * normal_pdf(a + (b - a) * xi)
+        d = lo_minus_c + width * xi
+        first = first + dens * d
+        second = second + dens * jnp.square(d)
+    return first, second
 
 
 def erf_(mu, v):
@@ -238,15 +288,15 @@ def tanh(mu, v):
     4e-3 near the switch, under 1e-4 for sigma <= 1 and 2e-4 for sigma >= 3."""
     s = jnp.sqrt(v)
     z, w = hermite_nodes(24)
-    shape = (-1,) + (1,) * jnp.ndim(mu)
-    zs = jnp.asarray(z, jnp.result_type(mu)).reshape(shape)
-    ws = jnp.asarray(w, jnp.result_type(mu)).reshape(shape)
     s_gh = jnp.minimum(s, _TANH_SWITCH)
-    vals = jnp.tanh(mu + s_gh * zs)
-    gh_mean = jnp.sum(ws * vals, axis=0)
-    gh_var = jnp.sum(ws * jnp.square(vals - gh_mean), axis=0)
+    vals = [jnp.tanh(mu + s_gh * zi) for zi in z.tolist()]
+    gh_mean = sum(wi * val for wi, val in zip(w.tolist(), vals))
+    gh_var = sum(wi * jnp.square(val - gh_mean) for wi, val in zip(w.tolist(), vals))
     s_as = jnp.maximum(s, _TANH_SWITCH)
-    a = mu / s_as
+    # Beyond |a| = 40 the density terms vanish; clipping keeps a^4 (and a^4 * pdf) finite: an
+    # unclipped a^4 overflows for |mu| > 1e10 in float32, and that unused branch's NaN reaches
+    # the gradient through the `where`.
+    a = jnp.clip(mu / s_as, -40.0, 40.0)
     pdf = normal_pdf(a)
     he2, he3, he4 = a * a - 1.0, a**3 - 3.0 * a, a**4 - 6.0 * a * a + 3.0
 
@@ -271,37 +321,64 @@ def logistic(mu, v):
 # Everything is computed in local coordinates: mu = n0 + r with n0 = floor(mu), r in [0, 1), so
 # huge means (1e30 in float32) and means on an integer are handled exactly.
 
-_WINDOW = 3  # intervals n0 - 3 .. n0 + 3 (the outermost ones extend to infinity)
+_WINDOW = 2  # intervals n0 - 2 .. n0 + 2 (the outermost extend to infinity): 8 sigma at 0.25
 _SWITCH_SIGMA = 0.25  # below: exact sums over intervals; above: Fourier series
-_FOURIER_TERMS = 6
+_FOURIER_TERMS = 5  # e^(-2 pi^2 k^2 sigma^2) < 4e-14 for k > 5 at sigma >= 0.25
 
 
-def _interval_sums(r, s, window: int = _WINDOW):
-    """P_k, E[Z 1_k] over the intervals [k, k + 1) of X - n0 (k = -window .. window, the
-    outermost ones extended to infinity), for X = n0 + r + s Z."""
-    ks = jnp.arange(-window, window + 1, dtype=r.dtype)
-    ks = ks.reshape((-1,) + (1,) * jnp.ndim(r))
-    a = (ks - r) / s
-    b = (ks + 1.0 - r) / s
-    a = a.at[0].set(-jnp.inf)
-    b = b.at[-1].set(jnp.inf)
-    prob = normal_interval(a, b)
-    pdf_a = jnp.where(jnp.isfinite(a), normal_pdf(a), 0.0)
-    pdf_b = jnp.where(jnp.isfinite(b), normal_pdf(b), 0.0)
-    first = pdf_a - pdf_b  # E[Z 1{a <= Z < b}]
-    return ks, prob, first
+def _interval_sums(r, s, window: int = _WINDOW, split=None):
+    """For the intervals [k, k + 1) of X - n0 (k = -window .. window, the outermost ones
+    extended to infinity), X = n0 + r + s Z: lists of k, P_k and E[Z 1_k]. One erfc per
+    boundary, unrolled into elementwise code."""
+    ks = list(range(-window, window + 1))
+    if split is None:
+        bounds = [(k - r) / s for k in range(-window + 1, window + 1)]  # inner boundaries
+    else:  # r = shift + r1 with r1 exact: k - r = (k - shift) - r1 rounds once
+        shift, r1 = split
+        bounds = [((k - shift) - r1) / s for k in range(-window + 1, window + 1)]
+    tails = [normal_tails(z) for z in bounds]
+    pdfs = [normal_pdf(z) for z in bounds]
+    zero, one = jnp.zeros_like(r), jnp.ones_like(r)
+    probs, firsts = [], []
+    for i in range(len(ks)):
+        lo_inf, hi_inf = i == 0, i == len(ks) - 1
+        cdf_a, sf_a = (zero, one) if lo_inf else tails[i - 1]
+        cdf_b, sf_b = (one, zero) if hi_inf else tails[i]
+        a = -jnp.inf * one if lo_inf else bounds[i - 1]
+        b = jnp.inf * one if hi_inf else bounds[i]
+        probs.append(interval_from_tails(cdf_a, sf_a, cdf_b, sf_b, a, b))
+        pdf_a = zero if lo_inf else pdfs[i - 1]
+        pdf_b = zero if hi_inf else pdfs[i]
+        firsts.append(pdf_a - pdf_b)  # E[Z 1{a <= Z < b}]
+    return ks, probs, firsts
 
 
-def _window_sawtooth(r, s, offsets, window):
+def _window_sawtooth(r, s, offsets, window, split=None):
     """Moments of X - n0 - offset(floor(X) - n0) for X = n0 + r + s Z, where offset(k) is an
     exact integer per interval (0 on the central one): with D the offset, E = r - E[D] and
     Var = v - 2 s E[Z D] + Var[D], free of cancellation when the kernel is narrow."""
-    ks, prob, first = _interval_sums(r, s, window)
-    d = offsets(ks)
-    d_mean = jnp.sum(d * prob, axis=0)
-    d_var = jnp.maximum(jnp.sum(jnp.square(d - d_mean) * prob, axis=0), 0.0)
-    zd = jnp.sum(d * first, axis=0)
+    ks, probs, firsts = _interval_sums(r, s, window, split)
+    ds = [offsets(k) for k in ks]
+    d_mean = sum(d * p for d, p in zip(ds, probs))
+    d_var = jnp.maximum(sum(jnp.square(d - d_mean) * p for d, p in zip(ds, probs)), 0.0)
+    zd = sum(d * f for d, f in zip(ds, firsts))
     return r - d_mean, jnp.square(s) - 2.0 * s * zd + d_var, d_mean, d_var
+
+
+def _fourier(r, v, terms: int = _FOURIER_TERMS):
+    """sin(2 pi k r), cos(2 pi k r) by the Chebyshev recurrence and the damping
+    e^(-2 pi^2 k^2 v) = q^(k^2) by products, for k = 1..terms: two trig calls and one exp."""
+    c1, s1 = jnp.cos(2.0 * np.pi * r), jnp.sin(2.0 * np.pi * r)
+    q = jnp.exp(-2.0 * np.pi**2 * v)
+    sines, cosines, damps = [s1], [c1], [q]
+    q2 = jnp.square(q)
+    step = q * q2  # q^(2k + 1) from k = 1
+    for _ in range(terms - 1):
+        sines.append(sines[-1] * c1 + cosines[-1] * s1)
+        cosines.append(cosines[-1] * c1 - sines[-2] * s1)
+        damps.append(damps[-1] * step)  # q^((k+1)^2) = q^(k^2) q^(2k + 1)
+        step = step * q2
+    return sines, cosines, damps
 
 
 def floor_fract(mu, v):
@@ -313,24 +390,30 @@ def floor_fract(mu, v):
     standardised X, Var[fract] = v - 2 s E[Z K] + Var[K].
     Large sigma: the Fourier series of fract, and Var[floor] = Var[fract] + v (2 S - 1) with
     S = sum_n pdf_X(n) = 1 + 2 sum_k cos(2 pi k r) e^(-2 pi^2 k^2 v) (Stein's lemma gives
-    Cov(X, fract X) = v (1 - S))."""
+    Cov(X, fract X) = v (1 - S)).
+
+    The distances to the jumps come from r1 = mu - round(mu), which is exact: r = mu - floor(mu)
+    rounds for small negative means (-1e-30 + 1 = 1), losing the distance to the jump at 0."""
     n0 = jnp.floor(mu)
-    r = mu - n0
+    split = _split(mu, n0)
+    r = split[0] + split[1]
     s = jnp.sqrt(v)
     # Small-sigma branch (evaluated at a clamped sigma so that both branches stay finite).
     s_small = jnp.minimum(s, _SWITCH_SIGMA)
-    fract_mean_a, fract_var_a, k_mean, k_var = _window_sawtooth(r, s_small, lambda k: k, _WINDOW)
+    fract_mean_a, fract_var_a, k_mean, k_var = _window_sawtooth(
+        r, s_small, lambda k: k, _WINDOW, split
+    )
     # Large-sigma branch.
     v_large = jnp.maximum(v, _SWITCH_SIGMA**2)
-    ks_f = jnp.arange(1, _FOURIER_TERMS + 1, dtype=r.dtype).reshape((-1,) + (1,) * jnp.ndim(r))
-    angle = 2.0 * np.pi * ks_f * r
-    damp = jnp.exp(-2.0 * np.pi**2 * jnp.square(ks_f) * v_large)
-    sin_terms = jnp.sin(angle) * damp / (np.pi * ks_f)
-    cos_terms = jnp.cos(angle) * damp
-    fract_mean_b = 0.5 - jnp.sum(sin_terms, axis=0)
-    second = 1.0 / 3.0 + jnp.sum(cos_terms / (np.pi**2 * jnp.square(ks_f)) - sin_terms, axis=0)
+    sines, cosines, damps = _fourier(r, v_large)
+    sin_terms = [sn * d / (np.pi * k) for k, (sn, d) in enumerate(zip(sines, damps), 1)]
+    cos_terms = [cs * d for cs, d in zip(cosines, damps)]
+    fract_mean_b = 0.5 - sum(sin_terms)
+    second = 1.0 / 3.0 + sum(
+        ct / (np.pi**2 * k * k) - st for k, (ct, st) in enumerate(zip(cos_terms, sin_terms), 1)
+    )
     fract_var_b = second - jnp.square(fract_mean_b)
-    density_sum = 1.0 + 2.0 * jnp.sum(cos_terms, axis=0)
+    density_sum = 1.0 + 2.0 * sum(cos_terms)
     large = s >= _SWITCH_SIGMA
     fract_mean = jnp.where(large, fract_mean_b, fract_mean_a)
     fract_var = jnp.maximum(jnp.where(large, fract_var_b, fract_var_a), 0.0)
@@ -338,6 +421,13 @@ def floor_fract(mu, v):
     floor_var_b = fract_var_b + v_large * (2.0 * density_sum - 1.0)
     floor_var = jnp.maximum(jnp.where(large, floor_var_b, k_var), 0.0)
     return floor_mean, floor_var, fract_mean, fract_var
+
+
+def _split(mu, n0):
+    """(shift, r1) with mu - n0 = shift + r1: shift = round(mu) - n0 an exact small integer and
+    r1 = mu - round(mu) exact (|r1| <= 1/2)."""
+    n1 = jnp.round(mu)
+    return n1 - n0, mu - n1
 
 
 def floor(mu, v):
@@ -371,7 +461,8 @@ def truncated_remainder(mu, v, c):
     mu_y, v_y = mu / c, v / jnp.square(c)
     s_y = jnp.sqrt(v_y)
     n0 = jnp.floor(mu_y)
-    r = mu_y - n0
+    split = _split(mu_y, n0)  # exact distances to the jumps (see floor_fract)
+    r = split[0] + split[1]
     s_w = jnp.minimum(s_y, 1.0)
     centre = n0 + (n0 < 0)
 
@@ -379,7 +470,7 @@ def truncated_remainder(mu, v, c):
         n = n0 + k
         return (n + (n < 0)) - centre
 
-    w_mean, w_var, _, _ = _window_sawtooth(r, s_w, offsets, 8)
+    w_mean, w_var, _, _ = _window_sawtooth(r, s_w, offsets, 8, split)
     narrow_mean = w_mean + n0 - centre
     f_mean, f_var = fract(mu_y, v_y)
     p_neg = normal_cdf(-mu_y / s_y)
@@ -406,7 +497,9 @@ def mixture(p, m0, v0, m1, v1):
     Var = (1 - p) v0 + p v1 + p (1 - p) (m1 - m0)^2."""
     diff = m1 - m0
     mean = m0 + p * diff
-    var = (1.0 - p) * v0 + p * v1 + p * (1.0 - p) * jnp.square(diff)
+    # (p diff)((1 - p) diff), not p (1 - p) diff^2: a certain branch (p = 0) with a huge
+    # difference (2e30 in float32) gives 0, not 0 * inf.
+    var = (1.0 - p) * v0 + p * v1 + (p * diff) * ((1.0 - p) * diff)
     return mean, var
 
 

@@ -32,27 +32,32 @@ def small_width(dtype: Any) -> float:
     return 0.1 if jnp.finfo(dtype).bits <= 32 else 1e-3
 
 
-def _box_nodes(dtype):
+def _box_nodes(dtype=None):
     x, w = legendre_nodes(_GL_ORDER)
-    return jnp.asarray(2.0 * x - 1.0, dtype), jnp.asarray(w, dtype)
+    return (2.0 * x - 1.0).tolist(), w.tolist()
 
 
-def _tent_nodes(dtype):
+def _tent_nodes(dtype=None):
     # The tent density (1 - |t|) on [-1, 1]: Gauss-Legendre on each half, weighted by the density.
     x, w = legendre_nodes(_GL_ORDER)
     t = np.concatenate([-x[::-1], x])
     weights = np.concatenate([w[::-1], w]) * (1.0 - np.abs(t))
-    return jnp.asarray(t, dtype), jnp.asarray(weights / weights.sum(), dtype)
+    return t.tolist(), (weights / weights.sum()).tolist()
 
 
 def _quadrature(f, mu, half_width, nodes):
+    """Weighted mean and variance of f over the nodes, unrolled (elementwise code fuses on
+    XLA:CPU; a small leading axis with reductions does not)."""
     t, w = nodes
-    shape = (-1,) + (1,) * jnp.ndim(mu)
-    values = f(mu + half_width * t.reshape(shape))
-    wr = w.reshape(shape)
-    mean = jnp.sum(wr * values, axis=0)
-    var = jnp.sum(wr * jnp.square(values - mean), axis=0)
-    return mean, var
+    values = [f(mu + half_width * ti) for ti in t]
+    # Moments of the deviations from the first node's value: a kernel of width 0 gives exactly
+    # 0, where the rounding noise of the plain mean (eps |f|, 1e23 for 1/x at 1e-30 in float32)
+    # squared would overflow the variance.
+    ref = values[0]
+    devs = [val - ref for val in values]
+    dev_mean = sum(wi * d for wi, d in zip(w, devs))
+    var = sum(wi * jnp.square(d - dev_mean) for wi, d in zip(w, devs))
+    return ref + dev_mean, var
 
 
 def truncated_box(f: Callable, mu, v, distance, lam: float = LAMBDA):

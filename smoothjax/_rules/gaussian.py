@@ -16,7 +16,7 @@ import numpy as np
 
 from .._errors import UnsupportedPrimitiveError
 from .._registry import register_family
-from .._math import normal_cdf, normal_sf, safe_sqrt
+from .._math import normal_cdf, normal_sf, safe_div, safe_sqrt
 from .._values import is_random, mean_of, var_of
 from . import _closed_forms as cf
 from . import _kernel_forms as kf
@@ -149,6 +149,8 @@ def _pow(node, x, y, **params):
 
 def covariance(node, a, b) -> Any:
     rho = node.rho(a, b)
+    if isinstance(rho, float) and rho == 0.0:  # the zero mode: no 0 * inf for unbounded stds
+        return 0.0
     return rho * a.std * b.std
 
 
@@ -174,10 +176,20 @@ def _sub(node, a, b, **params):
 
 def product_moments(ma, va, mb, vb, cov):
     """A B for jointly Gaussian A, B: E = ma mb + c;
-    Var = ma^2 vb + mb^2 va + 2 ma mb c + va vb + c^2 (= va vb (1 + rho^2) + ...)."""
+    Var = ma^2 vb + mb^2 va + 2 ma mb c + va vb + c^2 (= va vb (1 + rho^2) + ...).
+
+    The terms are formed as (ma sb)^2 and (ma sb)(mb sa) rho, never ma^2 vb: with an exact
+    factor (vb = 0) and a huge mean (1e30 in float32) that would be inf * 0."""
     mean = ma * mb + cov
-    var = jnp.square(ma) * vb + jnp.square(mb) * va + 2.0 * ma * mb * cov + va * vb + jnp.square(cov)
+    sa, sb = safe_sqrt(va), safe_sqrt(vb)
+    ta, tb = ma * sb, mb * sa
+    cross = 0.0 if _is_zero(cov) else 2.0 * ta * tb * safe_div(cov, sa * sb)
+    var = jnp.square(ta) + jnp.square(tb) + cross + va * vb + jnp.square(cov)
     return mean, var
+
+
+def _is_zero(value) -> bool:
+    return isinstance(value, float) and value == 0.0
 
 
 @register_family("mul", FAMILY, elementwise=True)
@@ -194,7 +206,7 @@ def quotient(node, a, b, truncate: Callable = kf.truncated_box) -> list:
     if not is_random(a):
         return [node.output(a * inv_mean, jnp.square(a) * inv_var)]
     rho = -node.rho(a, b)
-    cov = rho * a.std * safe_sqrt(inv_var)
+    cov = 0.0 if _is_zero(rho) else rho * a.std * safe_sqrt(inv_var)
     return [node.output(*product_moments(a.mean, a.var, inv_mean, inv_var, cov))]
 
 

@@ -16,13 +16,15 @@ import jax.numpy as jnp
 
 from .._registry import register_generic_family
 from .._values import is_random
-from ._points import evaluate_points
+from ._points import evaluate_samples
 
 
 def mc_rule(node, *invals, **params):
-    points = [node.samples_of(v) if is_random(v) else None for v in invals]
+    drawn = [node.samples_of(v) if is_random(v) else (None, False) for v in invals]
+    points = [d[0] for d in drawn]
+    fresh = any(d[1] is not False for d in drawn)
     _log_correlation(node, invals, points)
-    outs, _ = evaluate_points(node, invals, points)
+    outs = evaluate_samples(node, invals, points, guard=fresh)
     results = []
     for k, samples in enumerate(outs):
         mean, var = node.sample_reduce(samples)
