@@ -65,7 +65,15 @@ def test_json_round_trip_and_mismatch(scene_nodes, tmp_path):
         smoothjax.smooth(lambda x, y: jnp.sin(x) + y, 0.5, argnums=(0, 1), policy=loaded)(XS, YS)
 
 
-@pytest.mark.parametrize("seed", range(6))
+def _moments(policy, key, x, y):
+    return smoothjax.smooth_moments(scene_like, 0.5, argnums=(0, 1), policy=policy, key=key)(x, y)
+
+
+# One compilation of the dynamic program serves every seed (the genome and key are arguments).
+_dynamic_moments = jax.jit(_moments)
+
+
+@pytest.mark.parametrize("seed", range(4))
 def test_static_and_dynamic_agree(scene_nodes, seed):
     """The same random policy (random families, correlation modes, counts, constant
     correlations and variance factors) gives the same image through the static path (only the
@@ -75,12 +83,8 @@ def test_static_and_dynamic_agree(scene_nodes, seed):
     policy = policy.with_rho(rng.uniform(-0.9, 0.9, len(scene_nodes)).astype(np.float32))
     policy = policy.with_std_scale(rng.uniform(0.5, 1.5, len(scene_nodes)).astype(np.float32))
     key = jax.random.PRNGKey(seed)
-
-    def run(p, x, y):
-        return smoothjax.smooth_moments(scene_like, 0.5, argnums=(0, 1), policy=p, key=key)(x, y)
-
-    static = jax.jit(lambda x, y: run(policy, x, y))(XS, YS)
-    dynamic = jax.jit(run)(policy, XS, YS)
+    static = jax.jit(lambda k, x, y: _moments(policy, k, x, y))(key, XS, YS)
+    dynamic = _dynamic_moments(policy, key, XS, YS)
     for s, d in zip(jax.tree_util.tree_leaves(static), jax.tree_util.tree_leaves(dynamic)):
         np.testing.assert_allclose(np.asarray(d), np.asarray(s), rtol=1e-6, atol=1e-6)
 

@@ -62,10 +62,30 @@ def evaluate_samples(node, invals: Sequence[Any], points: Sequence[Any], guard: 
     return jax.vmap(one, in_axes=axes)(*args)
 
 
-def evaluate_point_list(node, invals: Sequence[Any], point_args: Sequence[Sequence[Any]]):
-    """The primitive at each of a list of points (one full argument list each), unrolled.
-    Returns (outputs per point, validity per point or None)."""
-    if not domain_limited(node):
-        return [node.bind(*args) for args in point_args], None
-    results = [_guarded(node, invals, args, _reduce_to) for args in point_args]
-    return [r[0] for r in results], [r[1] for r in results]
+def evaluate_points(node, invals: Sequence[Any], points: Sequence[Any]) -> tuple[list, Any]:
+    """Evaluate the node's primitive at `points` (one array per random input, with a leading
+    points axis; exact inputs are passed as they are), vectorised over the points (quadrature:
+    its 9 to 49 points unrolled would multiply the compiled program's size). Returns (outputs, valid) with `valid` the
+    mask of points inside the domain (None when the primitive has no restricted domain)."""
+    axes = [0 if is_random(v) else None for v in invals]
+    args = [p if is_random(v) else v for v, p in zip(invals, points)]
+
+    def run(arguments):
+        return jax.vmap(lambda *xs: node.bind(*xs), in_axes=axes)(*arguments)
+
+    if not (domain_limited(node) and node.entry.elementwise):
+        return run(args), None
+    probe = run([jax.lax.stop_gradient(a) for a in args])
+    valid = jnp.all(jnp.stack([jnp.isfinite(o) for o in probe]), axis=0)
+    safe = []
+    for v, a in zip(invals, args):
+        if is_random(v):
+            fallback = jax.lax.stop_gradient(jnp.broadcast_to(v.mean, a.shape[1:]).astype(a.dtype))
+            # A scalar operand of an elementwise op is valid where all its outputs are.
+            mask = valid if valid.shape == a.shape else jnp.all(
+                valid.reshape(valid.shape[:1] + (-1,)), axis=1
+            ).reshape(a.shape[:1] + (1,) * (a.ndim - 1))
+            safe.append(jnp.where(mask, a, fallback))
+        else:
+            safe.append(a)
+    return run(safe), valid

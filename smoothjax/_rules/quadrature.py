@@ -10,52 +10,47 @@ import numpy as np
 
 from .._math import hermite_nodes, safe_sqrt
 from .._policy import QUADRATURE_ORDERS
+from .._interpreter import masked_moments
 from .._registry import register_generic_family
 from .._values import is_random
-from ._points import evaluate_point_list
+from ._points import evaluate_points
 
 
 def _moments(node, invals, k):
-    """Gauss-Hermite with k nodes per random input (a tensor product for two, correlated through
-    the node's correlation mode), unrolled over the nodes."""
     z, w = hermite_nodes(k)
     real = [i for i, v in enumerate(invals) if is_random(v)]
     fdt = node.float_dtype
-    first = invals[real[0]]
-    points, weights = [], []
     if len(real) == 1:
-        for zi, wi in zip(z.tolist(), w.tolist()):
-            args = list(invals)
-            args[real[0]] = first.mean + first.std * zi
-            points.append(args)
-            weights.append(wi)
+        points = [z[:, None]]
+        weights = w
+    else:
+        zi, zj = np.meshgrid(z, z, indexing="ij")
+        points = [zi.reshape(-1, 1), zj.reshape(-1, 1)]
+        weights = np.outer(w, w).reshape(-1)
+    weights = jnp.asarray(weights, fdt)
+    args = [None] * len(invals)
+    first = invals[real[0]]
+    if len(real) == 1:
+        zs = jnp.asarray(points[0][:, 0], fdt)
+        args[real[0]] = first.mean + first.std * _expand(zs, first.mean)
     else:
         second = invals[real[1]]
         rho = jnp.asarray(node.rho(first, second), fdt)
-        ortho = safe_sqrt(1.0 - rho**2)
-        for zi, wi in zip(z.tolist(), w.tolist()):
-            for zj, wj in zip(z.tolist(), w.tolist()):
-                args = list(invals)
-                args[real[0]] = first.mean + first.std * zi
-                args[real[1]] = second.mean + second.std * (rho * zi + ortho * zj)
-                points.append(args)
-                weights.append(wi * wj)
-    outs, valid = evaluate_point_list(node, invals, points)
-    values = [o[0].astype(fdt) for o in outs]
+        z1 = jnp.asarray(points[0][:, 0], fdt)
+        z2 = jnp.asarray(points[1][:, 0], fdt)
+        args[real[0]] = first.mean + first.std * _expand(z1, first.mean)
+        mixed = _expand(z1, second.mean) * rho + _expand(z2, second.mean) * safe_sqrt(1.0 - rho**2)
+        args[real[1]] = second.mean + second.std * mixed
+    outs, valid = evaluate_points(node, invals, args)
+    values = outs[0].astype(fdt)
+    wr = jnp.broadcast_to(weights.reshape((-1,) + (1,) * (values.ndim - 1)), values.shape)
     # Nodes outside the primitive's domain (sqrt of a negative node) are left out.
-    keep = [jnp.isfinite(val) if valid is None else valid[i] & jnp.isfinite(val) for i, val in enumerate(values)]
-    return _weighted_moments(values, keep, weights)
+    keep = jnp.isfinite(values) if valid is None else valid & jnp.isfinite(values)
+    return masked_moments(values, keep, wr)
 
 
-def _weighted_moments(values, keep, weights):
-    total = sum(jnp.where(kp, wt, 0.0) for kp, wt in zip(keep, weights))
-    safe_total = jnp.where(total > 0, total, 1.0)
-    clean = [jnp.where(kp, val, 0.0) for kp, val in zip(keep, values)]
-    mean = sum(jnp.where(kp, wt, 0.0) * c for kp, wt, c in zip(keep, weights, clean)) / safe_total
-    var = sum(jnp.where(kp, wt * jnp.square(c - mean), 0.0) for kp, wt, c in zip(keep, weights, clean))
-    var = var / safe_total
-    nan = jnp.asarray(jnp.nan, mean.dtype)
-    return jnp.where(total > 0, mean, nan), jnp.where(total > 0, var, nan)
+def _expand(z, like):
+    return z.reshape((-1,) + (1,) * jnp.ndim(like))
 
 
 def quadrature_rule(node, *invals, **params):
