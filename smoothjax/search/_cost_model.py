@@ -52,15 +52,20 @@ class StaticTimer:
     - `cache_path`: a JSON file of measured seconds keyed by program fingerprint, genome, device
       and JAX version (None: no cache).
     - `runs`: timed runs per program (median; at least 5, after a warm-up that compiles).
+    - `frame`: how a program is run for timing: `frame(program)` returns a zero-argument call
+      (for a shader, `lambda f: lambda: render_planar(f, 480, 320)`: the whole tiled frame, as
+      the benchmark's other renders are timed). Default: `jax.jit(program)(*time_args)`.
     """
 
     def __init__(self, fun, sigma, argnums, time_args, nodes, *, rho=None, key=None,
-                 cache_path: str | os.PathLike | None = None, runs: int = 5):
+                 cache_path: str | os.PathLike | None = None, runs: int = 5,
+                 frame: Callable[[Callable], Callable[[], Any]] | None = None):
         self.fun, self.sigma, self.argnums, self.key = fun, sigma, argnums, key
         self.time_args = tuple(time_args)
         self.nodes = list(nodes)
         self.rho = rho
         self.runs = runs
+        self.frame = frame or self._jitted
         self.cache_path = os.fspath(cache_path) if cache_path is not None else None
         self.cache: dict[str, float] = {}
         if self.cache_path and os.path.exists(self.cache_path):
@@ -70,27 +75,30 @@ class StaticTimer:
         self.context = f"{_api.fingerprint(self.nodes)}|{dev.platform}:{dev.device_kind}|{jax.__version__}"
         self.measured = 0
 
+    def _jitted(self, program: Callable) -> Callable[[], Any]:
+        compiled = jax.jit(program)
+        return lambda: compiled(*self.time_args)
+
     def _key(self, genome: np.ndarray | None) -> str:
         body = b"plain" if genome is None else np.ascontiguousarray(genome, np.int32).tobytes()
         return hashlib.sha256(self.context.encode() + body).hexdigest()[:24]
 
     def plain_seconds(self) -> float:
         """The unsmoothed program (no antialiasing) on the timing input."""
-        return self._timed(None, jax.jit(self.fun))
+        return self._timed(None, self.fun)
 
     def seconds(self, genome: np.ndarray) -> float:
         policy = Policy.from_genome(self.nodes, np.asarray(genome, np.int32), rho=self.rho)
         smoothed = _api.smooth(self.fun, self.sigma, argnums=self.argnums, policy=policy, key=self.key)
-        return self._timed(genome, jax.jit(smoothed))
+        return self._timed(genome, smoothed)
 
-    def _timed(self, genome, compiled: Callable) -> float:
+    def _timed(self, genome, program: Callable) -> float:
         from ..render._timing import time_render
 
         key = self._key(genome)
         if key in self.cache:
             return self.cache[key]
-        args = self.time_args
-        timing = time_render(lambda: compiled(*args), runs=self.runs)
+        timing = time_render(self.frame(program), runs=self.runs)
         self.cache[key] = timing.median_s
         self.measured += 1
         if self.cache_path:

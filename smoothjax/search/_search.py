@@ -116,6 +116,7 @@ def prepare(
     devices: Sequence[Any] | None = None,
     calibration: Sequence[str] | None = None,
     timing_runs: int = 5,
+    frame: Callable[[Callable], Callable[[], Any]] | None = None,
 ) -> Setup:
     """Build a search's evaluator, timer and cost model.
 
@@ -133,6 +134,9 @@ def prepare(
     - `devices`: the devices to shard populations over (default all).
     - `calibration`: the uniform presets timed to fit the cost model (default every allowed
       family and MSAA 2 to 32).
+    - `timing_runs`: timed runs per program (median).
+    - `frame`: how programs are run for timing (see `StaticTimer`; default: jitted on
+      `time_args`).
 
     **Returns:** a `Setup`.
     """
@@ -156,7 +160,7 @@ def prepare(
     if cache_dir is not None:
         cache_path = os.path.join(os.fspath(cache_dir), f"timings-{_api.fingerprint(nodes)}.json")
     timer = StaticTimer(fun, sigma, argnums, time_args, nodes, rho=rho, key=key,
-                        cache_path=cache_path, runs=timing_runs)
+                        cache_path=cache_path, runs=timing_runs, frame=frame)
     costs = node_costs(fun, *(_head(a, 64) for a in time_args), sigma=sigma, argnums=argnums)
     guesses, labels, _ = initial_guesses(len(nodes), GeneticConfig(families=families))
     if calibration is not None:

@@ -1,0 +1,1 @@
+"""The smoothjax benchmark (`python -m benchmarks.run`) and its helpers."""

@@ -1,0 +1,203 @@
+"""The benchmark's markdown report and its time-against-error plots (the paper's Fig. 6)."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+from ._paper import PAPER_RESULTS, paper_ratios
+
+
+def _geomean(values: Sequence[float]) -> float:
+    values = [v for v in values if v > 0 and math.isfinite(v)]
+    return math.exp(sum(math.log(v) for v in values) / len(values)) if values else math.nan
+
+
+def plot_scene(record: dict[str, Any], path: Path) -> Path:
+    """Relative time (log) against full-image L2 error for every method of one scene."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.6, 3.4))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    series = [("ours", record["ours"], "C0", "o-"), ("Dorn et al. 2015", record["dorn"], "C1", "s-"),
+              ("MSAA", record["msaa"], "C2", "^-")]
+    for label, variants, colour, style in series:
+        pts = sorted((v["relative_time"], v["error"]) for v in variants)
+        ax.plot([p[1] for p in pts], [p[0] for p in pts], style, color=colour, label=label, ms=4)
+    for v in record["msaa"]:
+        ax.annotate(v["label"].replace("msaa", ""), (v["error"], v["relative_time"]), fontsize=6,
+                    xytext=(3, 2), textcoords="offset points", color="C2")
+    no_aa = record["no_aa"]
+    ax.plot([no_aa["error"]], [1.0], "kx", label="no AA")
+    chosen = record["chosen"]["ours"]
+    ax.plot([chosen["error"]], [chosen["relative_time"]], "o", mfc="none", mec="C3", ms=9,
+            label="ours shown")
+    ax.set_yscale("log")
+    ax.set_xlabel("L2 error")
+    ax.set_ylabel("time relative to no AA")
+    ax.set_title(f"{record['scene']} ({record['width']} x {record['height']})", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, path)
+    return path
+
+
+def _fmt_t(x: float) -> str:
+    return f"{x:.1f}x" if x < 100 else f"{x:.0f}x"
+
+
+def _flag(value: float, extrapolated: bool) -> str:
+    return f"{'>' if extrapolated else ''}{value:.1f}x" if math.isfinite(value) else "n/a"
+
+
+def scene_row(r: dict[str, Any]) -> str:
+    c, ch = r["comparison"], r["chosen"]
+    o, d, m = ch["ours"], ch["dorn"], ch["msaa"]
+    cm = r["search"].get("cost_model") or {}
+    spear = f"{cm['spearman']:.2f}" if cm else "-"
+    return (
+        f"| {r['scene']} | {r['nodes']} | {r['no_aa']['error']:.3f} | "
+        f"{_fmt_t(o['relative_time'])} {o['error']:.3f} | {_fmt_t(d['relative_time'])} {d['error']:.3f} | "
+        f"{m['label']} {_fmt_t(m['relative_time'])} {m['error']:.3f} | "
+        f"{c['ours_over_msaa_error']:.2f} ({c['best_ours_over_msaa_error']:.2f}) | "
+        f"{_flag(c['msaa_time_over_ours'], c['msaa_time_extrapolated'])} | "
+        f"{'yes' if c['dominates_dorn'] else ('within 10%' if c['dominates_dorn_within_10pct_time'] else 'no')} | "
+        f"{r['search']['prepare_s'] + r['search']['ours_s']:.0f} s | {spear} |"
+    )
+
+
+def _summary(records: list[dict[str, Any]]) -> list[str]:
+    n = len(records)
+    ratios = [r["comparison"]["ours_over_msaa_error"] for r in records]
+    best = [r["comparison"]["best_ours_over_msaa_error"] for r in records]
+    times = [r["comparison"]["msaa_time_over_ours"] for r in records]
+    half = sum(x <= 0.5 for x in ratios)
+    ten = sum(x >= 10 for x in times)
+    dom = sum(r["comparison"]["dominates_dorn"] for r in records)
+    return [
+        f"| **summary ({n} scenes)** | | | | | | geo-mean {_geomean(ratios):.2f} ({_geomean(best):.2f}) "
+        f"| geo-mean {_geomean(times):.1f}x | {dom}/{n} | | |",
+        "",
+        "Targets (reported, not asserted): our error at most half of MSAA's at equal time on every "
+        f"scene: **{half}/{n}** scenes (shown variant); MSAA needing at least 10x our time for our "
+        f"error on two thirds of the scenes: **{ten}/{n}**; our frontier dominating Dorn-only's "
+        f"everywhere: **{dom}/{n}**.",
+    ]
+
+
+def _paper_table(records: list[dict[str, Any]]) -> list[str]:
+    lines = [
+        "| scene | paper: ours / MSAA error | ours here | paper: ours / Dorn error | ours here | "
+        "paper: ours time, error | here: ours time, error |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    by_name = {r["scene"]: r for r in records}
+    for scene in PAPER_RESULTS:
+        p = paper_ratios(scene)
+        r = by_name.get(scene)
+        if r is None:
+            here = ("not run", "not run", "not run")
+        else:
+            o, d = r["chosen"]["ours"], r["chosen"]["dorn"]
+            m = r["chosen"]["msaa"]
+            here = (f"{o['error'] / m['error']:.2f}", f"{o['error'] / d['error']:.2f}",
+                    f"{_fmt_t(o['relative_time'])}, {o['error']:.3f}")
+        lines.append(
+            f"| {scene} | {p['ours_over_msaa_error']:.2f} | {here[0]} | "
+            f"{p['ours_over_dorn_error']:.2f} | {here[1]} | "
+            f"{p['ours_time']:.0f}x, {p['ours_error']:.3f} | {here[2]} |"
+        )
+    return lines
+
+
+def _shares(records: list[dict[str, Any]]) -> list[str]:
+    families: dict[str, float] = {}
+    corr: dict[str, float] = {}
+    for r in records:
+        for k, v in r["search"]["shares"]["families"].items():
+            families[k] = families.get(k, 0.0) + v / len(records)
+        for k, v in r["search"]["shares"]["correlations"].items():
+            corr[k] = corr.get(k, 0.0) + v / len(records)
+    fam = ", ".join(f"{k} {100 * v:.0f}%" for k, v in families.items())
+    cor = ", ".join(f"{k} {100 * v:.0f}%" for k, v in corr.items())
+    return [
+        f"- families: {fam}",
+        f"- correlation modes (two-operand nodes): {cor}",
+        "- the paper's Table 2 over its 21 frontiers: dorn 29%, gaussian 15%, mc 25%, none 30%; "
+        "rho zero 87%, constant 4%, gradient 6%.",
+    ]
+
+
+def _improvement_lines(records: list[dict[str, Any]]) -> list[str]:
+    lines = ["| scene | variant | training error before -> after | image L2 before -> after | "
+             "groups | steps |", "|---|---|---|---|---|---|"]
+    for r in records:
+        for a in r.get("variance_adjustment", []):
+            lines.append(
+                f"| {r['scene']} | {a['label']} | {a['training_before']:.4f} -> {a['training_after']:.4f} "
+                f"| {a['image_before']:.4f} -> {a['image_after']:.4f} | {a['groups']} | {a['steps']} |")
+    lines += ["", "| scene | variant | h | time | image L2 before -> after |", "|---|---|---|---|---|"]
+    for r in records:
+        for d in r.get("denoised", []):
+            lines.append(f"| {r['scene']} | {d['label']} | {d['h']:g} | {_fmt_t(d['relative_time'])} "
+                         f"| {d['before']:.4f} -> {d['error']:.4f} |")
+    return lines
+
+
+def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]) -> Path:
+    """The markdown report of a run (written atomically)."""
+    lines = [
+        "# smoothjax benchmark: error against run time",
+        "",
+        f"Command: `{meta['command']}`  ",
+        f"Date: {meta['date']}; budget `{meta['budget']}`; frame {meta['width']} x {meta['height']}; "
+        f"run time {meta['seconds'] / 60:.1f} min.  ",
+        f"Machine: {meta['machine']}; device {meta['device']}; JAX {meta['jax_version']}; "
+        f"XLA flags `{meta['xla_flags'] or '(none)'}`; Python {meta['python']}.",
+        "",
+        "Times are medians of 5 whole-frame renders relative to the no-AA render timed alternately "
+        "in the same process (D13); errors are full-image L2 (RMSE of the clipped 8-bit values) "
+        "against a 1000-sample ground truth. Shown variants as the paper picks them: ours, the "
+        f"lowest error within {meta['time_budget']:g}x no AA; MSAA, the count closest in time to ours; "
+        "Dorn et al., its lowest error. 'ours / MSAA' is our error over MSAA's interpolated at our "
+        "time (in brackets: the best such ratio over our frontier); 'MSAA time / ours' is the "
+        "time MSAA needs for our error over our time ('>' where it is extrapolated past 32 "
+        "samples with error ~ 1/sqrt(time)). Search time: preparation + our search.",
+        "",
+        "| scene | nodes | no AA L2 | ours (time, L2) | Dorn (time, L2) | MSAA (n, time, L2) | "
+        "ours / MSAA error | MSAA time / ours | dominates Dorn | search | cost-model Spearman |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [scene_row(r) for r in records]
+    lines += _summary(records)
+    lines += ["", "## Beside the paper (Fig. 1 and Fig. 5)", "",
+              "The paper's ratios at its chosen variants (Fig. 5's row order is reconstructed "
+              "from scrambled PDF text; see `benchmarks/_paper.py`), and ours at the shown "
+              "variants of this run (paper times are relative to its own no AA).", ""]
+    lines += _paper_table(records)
+    lines += ["", "## Families on our frontiers (the paper's Table 2)", ""] + _shares(records)
+    lines += ["", "## Variance adjustment (D10) and denoised variants (D11)", ""]
+    lines += _improvement_lines(records)
+    lines += ["", "## Per scene", ""]
+    for r in records:
+        lines += [f"### {r['scene']}", "",
+                  f"![{r['scene']} time against error](plots/{r['scene']}.png) "
+                  f"![{r['scene']} images](images/{r['scene']}.png)", "",
+                  f"Shown variant: `{r['chosen']['ours']['label']}` ({r['chosen']['ours']['note']}). "
+                  f"Frontier sizes: ours {len(r['ours'])}, Dorn {len(r['dorn'])}; "
+                  f"{r['search']['individuals']} individuals evaluated in {r['search']['ours_s']:.0f} s "
+                  f"(preparation {r['search']['prepare_s']:.0f} s); scene total {r['seconds']:.0f} s.", ""]
+    text = "\n".join(lines) + "\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,270 @@
+"""One scene of the benchmark: ground truth, no AA, MSAA, and the frontiers of ours and of the
+Dorn-only baseline, every frontier point rendered whole, scored against the ground truth and
+timed against no AA in the same run."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import smoothjax
+from smoothjax.quality import adjust_variance, contains_monte_carlo, denoised_variants
+from smoothjax.render import (
+    SIGMA_PX,
+    l2_error,
+    pixel_grid,
+    render_ground_truth,
+    render_planar,
+    time_render,
+    training_set,
+    write_exr,
+)
+from smoothjax.scenes import get_scene
+from smoothjax.search import SearchInterrupted, clipped_rmse, prepare, run
+
+from ._budget import Budget
+from ._compare import (
+    closest_in_time,
+    choose_within,
+    dominates,
+    lowest_error,
+    msaa_error_at,
+    msaa_time_for,
+    pareto,
+)
+
+MSAA_COUNTS = (2, 4, 8, 16, 32)
+KEY = jax.random.PRNGKey(0)
+
+
+@dataclasses.dataclass
+class Variant:
+    """One rendered program: its label, time relative to no AA (and milliseconds), full-image
+    L2 error, training error where known, and its policy (JSON) where it has one."""
+
+    method: str
+    label: str
+    relative_time: float
+    ms: float
+    error: float
+    training_error: float | None = None
+    policy: dict | None = None
+    note: str = ""
+
+    @property
+    def point(self) -> tuple[float, float]:
+        return (self.relative_time, self.error)
+
+
+def _stack(planes) -> np.ndarray:
+    return np.stack([np.asarray(p, np.float32) for p in planes], axis=-1)
+
+
+class SceneBench:
+    """The renders and timings of one scene at one size, all relative to the no-AA render timed
+    alternately with each of them (D13)."""
+
+    def __init__(self, name: str, width: int, height: int, budget: Budget, out: Path,
+                 log: Callable[[str], None]):
+        self.scene = get_scene(name, width=width, height=height)
+        self.name, self.width, self.height = name, width, height
+        self.budget, self.out, self.log = budget, out, log
+        self.fn = self.scene.fn
+        self.plain_call = self.frame(self.fn)
+        self.images: dict[str, np.ndarray] = {}
+
+    def frame(self, fn: Callable, samples: int = 1) -> Callable[[], Any]:
+        w, h = self.width, self.height
+        sigma = SIGMA_PX if samples > 1 else 0.0
+        return lambda: render_planar(fn, w, h, samples=samples, sigma=sigma)
+
+    def timed(self, call: Callable[[], Any], label: str) -> tuple[np.ndarray, float, float]:
+        timing = time_render(call, label=label, runs=self.budget.timing_runs,
+                             baseline=self.plain_call)
+        return _stack(call()), float(timing.ratio), timing.median_ms
+
+    def smoothed(self, policy: smoothjax.Policy) -> Callable:
+        return smoothjax.smooth(self.fn, SIGMA_PX, argnums=(0, 1), policy=policy, key=KEY)
+
+    def variant(self, method: str, label: str, call: Callable[[], Any], gt: np.ndarray,
+                policy: smoothjax.Policy | None = None, training_error: float | None = None,
+                note: str = "") -> Variant:
+        image, ratio, ms = self.timed(call, label)
+        self.images[f"{method}:{label}"] = image
+        return Variant(method, label, ratio, ms, l2_error(image, gt), training_error,
+                       policy.to_json() if policy is not None else None, note)
+
+
+def _search_setup(bench: SceneBench, ts, cache: Path):
+    train = (jnp.asarray(ts.x), jnp.asarray(ts.y), jnp.asarray(ts.t))
+    target = tuple(jnp.asarray(ts.ground_truth[:, c]) for c in range(3))
+    gx, gy = pixel_grid(bench.width, bench.height)
+    return prepare(
+        bench.fn, (SIGMA_PX, SIGMA_PX), train, argnums=(0, 1), target=target,
+        loss=clipped_rmse, time_args=(gx, gy, jnp.zeros_like(gx)), key=KEY,
+        cache_dir=cache / f"{bench.name}-{bench.width}x{bench.height}",
+        timing_runs=bench.budget.timing_runs, frame=bench.frame,
+        calibration=bench.budget.calibration,
+    )
+
+
+def _frontier_variants(bench: SceneBench, result, method: str, gt) -> list[Variant]:
+    out = []
+    for point in result.frontier:
+        call = bench.frame(bench.smoothed(point.policy))
+        out.append(bench.variant(method, point.label, call, gt, point.policy, point.error,
+                                 point.policy.describe()))
+    return out
+
+
+def _improvements(bench: SceneBench, ours: list[Variant], ts, gt, stats: dict) -> list[Variant]:
+    """Variance adjustment (D10) of the most accurate frontier points, and denoised variants
+    (D11) of those with Monte Carlo nodes."""
+    budget, extra = bench.budget, []
+    by_error = sorted(ours, key=lambda v: v.error)
+    adjusted = []
+    for v in by_error[: budget.adjust]:
+        policy = smoothjax.Policy.from_json(v.policy)
+        start = time.perf_counter()
+        new_policy, info = adjust_variance(bench.fn, policy, ts.x, ts.y, ts.t, ts.ground_truth,
+                                           max_steps=budget.adjust_steps, key=KEY)
+        seconds = time.perf_counter() - start
+        call = bench.frame(bench.smoothed(new_policy))
+        nv = bench.variant("ours", v.label + "+va", call, gt, new_policy, info.error_after,
+                           v.note + " + variance adjustment")
+        adjusted.append({
+            "label": v.label, "training_before": info.error_before,
+            "training_after": info.error_after, "image_before": v.error, "image_after": nv.error,
+            "groups": len(info.groups), "steps": info.num_steps, "seconds": seconds,
+        })
+        extra.append(nv)
+    stats["variance_adjustment"] = adjusted
+    denoised = []
+    mc = [v for v in by_error if contains_monte_carlo(smoothjax.Policy.from_json(v.policy))]
+    for v in mc[: budget.denoise]:
+        call = bench.frame(bench.smoothed(smoothjax.Policy.from_json(v.policy)))
+        for d in denoised_variants(call, budget.denoise_hs, reference=gt,
+                                   baseline=bench.plain_call, runs=budget.timing_runs):
+            extra.append(Variant("ours", f"{v.label}+nlm{d.h:g}", float(d.timing.ratio),
+                                 d.timing.median_ms, float(d.error), None, v.policy,
+                                 v.note + f" + denoise h={d.h:g}"))
+            denoised.append({"label": v.label, "h": d.h, "relative_time": d.timing.ratio,
+                             "error": d.error, "before": v.error})
+    stats["denoised"] = denoised
+    return extra
+
+
+def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
+              time_budget: float, log: Callable[[str], None]) -> dict[str, Any]:
+    """Benchmark one scene; returns the JSON-ready record (also written by the caller)."""
+    start = time.perf_counter()
+    bench = SceneBench(name, width, height, budget, out, log)
+    cache = out / "cache"
+    log("ground truth (1000 samples, cached)")
+    gt = render_ground_truth(bench.scene)
+    ts = training_set(bench.scene, n_points=budget.training_points)
+
+    log("no AA and MSAA")
+    noaa = bench.variant("no AA", "no AA", bench.plain_call, gt)
+    msaa = [bench.variant("msaa", f"msaa{n}", bench.frame(bench.fn, n), gt) for n in MSAA_COUNTS]
+
+    log("search: preparing (nodes, correlations, evaluator, cost model)")
+    setup = _search_setup(bench, ts, cache)
+    searches = {}
+    for method, families, config in (("ours", setup.families, budget.search),
+                                     ("dorn", ("none", "dorn"), budget.dorn_search)):
+        this = setup if method == "ours" else setup.with_families(families)
+        log(f"search: {method} ({config.population} x {config.generations} x {config.restarts})")
+        t0 = time.perf_counter()
+        result = run(this, config, checkpoint=cache / f"{name}-{width}x{height}-{method}.npz",
+                     validate=budget.validate if method == "ours" else 0)
+        searches[method] = (result, time.perf_counter() - t0)
+
+    log("rendering and timing the frontiers")
+    ours = _frontier_variants(bench, searches["ours"][0], "ours", gt)
+    dorn = _frontier_variants(bench, searches["dorn"][0], "dorn", gt)
+    stats: dict[str, Any] = {}
+    log("variance adjustment and denoising")
+    ours += _improvements(bench, ours, ts, gt, stats)
+
+    ours_front = [ours[i] for i in pareto([v.point for v in ours])]
+    dorn_front = [dorn[i] for i in pareto([v.point for v in dorn])]
+    msaa_points = [noaa.point] + [v.point for v in msaa]
+    chosen = ours_front[choose_within([v.point for v in ours_front], time_budget)]
+    msaa_pick = msaa[closest_in_time([v.point for v in msaa], chosen.relative_time)]
+    dorn_pick = dorn_front[lowest_error([v.point for v in dorn_front])]
+    err_at, err_extrap = msaa_error_at(msaa_points, chosen.relative_time)
+    t_for, t_extrap = msaa_time_for(msaa_points, chosen.error)
+    best_ratio = min(v.error / msaa_error_at(msaa_points, v.relative_time)[0] for v in ours_front)
+
+    _write_images(bench, out, gt, noaa, chosen, dorn_pick, msaa_pick)
+    result = searches["ours"][0]
+    return {
+        "scene": name, "width": width, "height": height, "budget": budget.name,
+        "nodes": len(setup.nodes), "time_budget": time_budget,
+        "no_aa": dataclasses.asdict(noaa), "msaa": [dataclasses.asdict(v) for v in msaa],
+        "ours": [dataclasses.asdict(v) for v in ours_front],
+        "ours_all": [dataclasses.asdict(v) for v in ours],
+        "dorn": [dataclasses.asdict(v) for v in dorn_front],
+        "chosen": {"ours": dataclasses.asdict(chosen), "dorn": dataclasses.asdict(dorn_pick),
+                   "msaa": dataclasses.asdict(msaa_pick)},
+        "comparison": {
+            "msaa_error_at_our_time": err_at, "msaa_error_extrapolated": err_extrap,
+            "ours_over_msaa_error": chosen.error / err_at,
+            "best_ours_over_msaa_error": best_ratio,
+            "msaa_time_for_our_error": t_for, "msaa_time_extrapolated": t_extrap,
+            "msaa_time_over_ours": t_for / chosen.relative_time,
+            "dominates_dorn": dominates([v.point for v in ours_front], [v.point for v in dorn_front]),
+            "dominates_dorn_within_10pct_time": dominates(
+                [v.point for v in ours_front], [v.point for v in dorn_front], 1.1),
+        },
+        "search": {
+            "prepare_s": setup.prepare_s, "ours_s": searches["ours"][1],
+            "dorn_s": searches["dorn"][1], "evaluations": result.evaluations,
+            "individuals": int(len(result.errors)), "shares": result.shares,
+            "cost_model": result.validation and {
+                k: result.validation[k] for k in ("count", "spearman", "median_relative_error")},
+            "training_frontier": [p.as_dict() | {"policy": None} for p in result.frontier],
+        },
+        **stats,
+        "seconds": time.perf_counter() - start,
+    }
+
+
+def _write_images(bench: SceneBench, out: Path, gt, noaa, ours, dorn, msaa) -> None:
+    """EXR of each chosen render (git-ignored) and the paper-style comparison row (PNG)."""
+    from smoothjax.render import comparison_panels, image_grid
+
+    folder = out / "exr" / bench.name
+    write_exr(folder / "ground_truth.exr", gt)
+    picks = [("no AA", noaa), ("ours", ours), ("Dorn et al.", dorn), ("MSAA", msaa)]
+    renders = []
+    for title, v in picks:
+        image = bench.images[f"{v.method}:{v.label}"]
+        write_exr(folder / f"{v.method.replace(' ', '_')}.exr", image)
+        caption = title if v.method == "no AA" else f"{title} ({v.label.split('+')[0]})"
+        renders.append((caption, image, v.ms))
+    panels = comparison_panels(gt, renders, baseline_ms=noaa.ms)
+    image_grid(out / "images" / f"{bench.name}.png", panels, title=bench.name,
+               panel_width_in=2.4, dpi=90)
+
+
+def load_record(path: Path, budget: Budget, width: int, height: int) -> dict | None:
+    """A finished scene's record, if it was made with this budget and size."""
+    if not path.exists():
+        return None
+    with open(path) as f:
+        record = json.load(f)
+    if record.get("budget") != budget.name or (record.get("width"), record.get("height")) != (width, height):
+        return None
+    return record
+
+
+__all__ = ["SceneBench", "Variant", "load_record", "run_scene", "SearchInterrupted"]

@@ -1,0 +1,132 @@
+"""The benchmark: error against run time on the paper's scenes (its Section 6).
+
+    python -m benchmarks.run                      # quick demo: 3 scenes, a small search
+    python -m benchmarks.run --budget paper       # all 21 scenes at the paper's budget
+    python -m benchmarks.run --scenes bricks fire_bumps --size 480x320 --out results/
+    python -m benchmarks.run --gpu-report         # 1920 x 1080 frame times (on a GPU machine)
+
+Per scene: the ground truth, no AA, MSAA, and the frontiers of ours and of the Dorn-only
+baseline; the time-against-error plot, the image row, EXR and PNG files, and a JSON record;
+then the markdown report over every finished scene. A finished scene is skipped on a rerun with
+the same budget and size, and a search killed midway resumes from its checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from ._budget import BUDGETS, default_scenes
+
+DEFAULT_OUT = Path("benchmarks/results")
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--size must look like 480x320, got {text!r}") from None
+    if w < 8 or h < 8:
+        raise argparse.ArgumentTypeError(f"--size must be at least 8x8, got {text!r}")
+    return w, h
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.split("\n")[0])
+    p.add_argument("--scenes", nargs="*", help="scene names (default: 3 for quick, all 21 for paper)")
+    p.add_argument("--size", type=_parse_size, default=None,
+                   help="frame size WxH (default 480x320, the paper's training domain)")
+    p.add_argument("--budget", choices=sorted(BUDGETS), default="quick")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    p.add_argument("--time-budget", type=float, default=20.0,
+                   help="the shown variant of ours: lowest error within this time relative to no AA")
+    p.add_argument("--fresh", action="store_true", help="recompute scenes already finished")
+    p.add_argument("--gpu-report", action="store_true",
+                   help="1920 x 1080 frame times of no AA, MSAA 8 and 32 and frontier variants")
+    return p
+
+
+def _machine() -> dict[str, str]:
+    import jax
+
+    from smoothjax.render import environment
+
+    env = environment()
+    return {
+        "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus".strip(),
+        "device": env["device"], "jax_version": jax.__version__, "xla_flags": env["xla_flags"],
+        "python": platform.python_version(),
+    }
+
+
+def _log(scene: str, index: int, total: int, start: float):
+    def log(stage: str) -> None:
+        print(f"[{index}/{total} {scene} {time.perf_counter() - start:5.0f}s] {stage}",
+              file=sys.stderr, flush=True)
+    return log
+
+
+def _write_json(path: Path, data) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=float))
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.gpu_report:
+        from ._gpu import gpu_report
+
+        return gpu_report(args.out, args.scenes, *(args.size or (1920, 1080)))
+    from smoothjax.scenes import list_scenes
+
+    from ._report import plot_scene, write_report
+    from ._scene import load_record, run_scene
+
+    budget = BUDGETS[args.budget]
+    scenes = args.scenes or default_scenes(args.budget)
+    unknown = [s for s in scenes if s not in list_scenes()]
+    if unknown:
+        print(f"unknown scenes {unknown}; the scenes are {list_scenes()}", file=sys.stderr)
+        return 2
+    width, height = args.size or (480, 320)
+    out = args.out
+    start = time.perf_counter()
+    records = []
+    for i, name in enumerate(scenes, 1):
+        path = out / "scenes" / f"{name}.json"
+        record = None if args.fresh else load_record(path, budget, width, height)
+        log = _log(name, i, len(scenes), start)
+        if record is None:
+            record = run_scene(name, width, height, budget, out, time_budget=args.time_budget, log=log)
+            _write_json(path, record)
+        else:
+            log("finished in an earlier run: reusing its record")
+        plot_scene(record, out / "plots" / f"{name}.png")
+        records.append(record)
+        c = record["comparison"]
+        log(f"done: ours {record['chosen']['ours']['error']:.4f} at "
+            f"{record['chosen']['ours']['relative_time']:.1f}x; ours/MSAA error "
+            f"{c['ours_over_msaa_error']:.2f}; MSAA time/ours {c['msaa_time_over_ours']:.1f}x")
+    meta = {
+        "command": "python -m benchmarks.run" + (" " + shlex.join(argv if argv is not None else sys.argv[1:])).rstrip(),
+        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "budget": budget.name, "width": width, "height": height,
+        "time_budget": args.time_budget, "seconds": time.perf_counter() - start, **_machine(),
+    }
+    report = write_report(out / "report.md", records, meta)
+    _write_json(out / "run.json", {"meta": meta, "scenes": [r["scene"] for r in records]})
+    print(f"report: {report}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""A smoke test of the benchmark command (tiny frame, tiny budget): every output is written,
+the numbers in the report are the records' numbers, a rerun reuses finished scenes, and the GPU
+report runs (on the CPU, at a tiny size)."""
+
+import json
+import math
+
+import pytest
+
+from benchmarks import run as bench
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("SMOOTHJAX_CACHE_DIR", str(out / "user-cache"))
+    args = ["--budget", "smoke", "--scenes", "checkerboard", "--size", "48x32", "--out", str(out)]
+    assert bench.main(args) == 0
+    yield out, args
+    mp.undo()
+
+
+def test_outputs_and_record(smoke):
+    out, _ = smoke
+    record = json.loads((out / "scenes" / "checkerboard.json").read_text())
+    for name in ("report.md", "run.json", "plots/checkerboard.png", "images/checkerboard.png",
+                 "exr/checkerboard/ground_truth.exr", "exr/checkerboard/ours.exr"):
+        assert (out / name).exists(), name
+    assert record["ours"] and record["dorn"] and len(record["msaa"]) == 5
+    for v in record["ours"] + record["dorn"] + record["msaa"]:
+        assert v["relative_time"] > 0 and 0 <= v["error"] < 1
+    times = [v["relative_time"] for v in record["ours"]]
+    errors = [v["error"] for v in record["ours"]]
+    assert times == sorted(times) and errors == sorted(errors, reverse=True)  # a frontier
+    c = record["comparison"]
+    assert math.isfinite(c["ours_over_msaa_error"]) and c["msaa_time_for_our_error"] > 0
+    assert record["search"]["cost_model"]["count"] == 3
+    report = (out / "report.md").read_text()
+    assert "| checkerboard |" in report and "cost-model Spearman" in report
+    assert f"{record['chosen']['ours']['error']:.3f}" in report
+    assert "python -m benchmarks.run --budget smoke" in report
+
+
+def test_rerun_reuses_the_finished_scene(smoke, capsys):
+    out, args = smoke
+    before = (out / "scenes" / "checkerboard.json").read_text()
+    assert bench.main(args) == 0
+    assert "finished in an earlier run" in capsys.readouterr().err
+    assert (out / "scenes" / "checkerboard.json").read_text() == before
+
+
+def test_gpu_report_runs_at_a_tiny_size(smoke):
+    out, _ = smoke
+    assert bench.main(["--gpu-report", "--scenes", "checkerboard", "--size", "32x24", "--out", str(out)]) == 0
+    rows = json.loads((out / "gpu" / "report.json").read_text())["rows"]
+    assert [r["variant"] for r in rows[:3]] == ["no AA", "msaa8", "msaa32"]
+    assert any(r["variant"].startswith("ours") for r in rows)
+    assert all(r["ms"] > 0 and 0 <= r["error"] < 1 for r in rows)
+
+
+def test_bad_arguments_are_clear_errors(capsys):
+    with pytest.raises(SystemExit):
+        bench.main(["--size", "big"])
+    assert "--size must look like 480x320" in capsys.readouterr().err
+    assert bench.main(["--scenes", "teapot", "--out", "/nonexistent"]) == 2

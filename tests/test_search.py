@@ -1,0 +1,199 @@
+"""The genetic search: operators, Pareto tools, determinism, resumption after kill -9, sharding
+over simulated devices, the cost model."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+import smoothjax
+from smoothjax.search import (
+    GeneticConfig,
+    SearchInterrupted,
+    dominates,
+    frontier_indices,
+    pareto_ranks,
+    run,
+    shares,
+    spearman,
+)
+from smoothjax.search._genetic import Operators, initial_population, next_generation
+
+sys.path.insert(0, str(Path(__file__).parent))
+import search_job  # noqa: E402
+
+JOB = Path(__file__).parent / "search_job.py"
+ROOT = Path(__file__).parent.parent
+
+
+def test_frontier_and_ranks():
+    times = [1.0, 2.0, 3.0, 2.5, 1.0, 4.0]
+    errors = [0.5, 0.6, 0.1, 0.2, 0.7, np.nan]
+    assert frontier_indices(times, errors) == [0, 3, 2]
+    ranks = pareto_ranks(times, errors, np.random.default_rng(0))
+    assert np.all(np.floor(ranks[[0, 2, 3]]) == 0) and np.floor(ranks[5]) > 0
+    assert np.floor(ranks[1]) == 1 and np.floor(ranks[4]) == 1
+    assert dominates([(1, 0.1)], [(1, 0.2), (3, 0.1)]) and not dominates([(2, 0.1)], [(1, 0.2)])
+
+
+def test_spearman_matches_scipy():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=50)
+    b = a + rng.normal(size=50) * 0.5
+    b[:5] = b[5]  # ties
+    assert spearman(a, b) == pytest.approx(stats.spearmanr(a, b).statistic, abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def shader_nodes():
+    return smoothjax.nodes(search_job.shader, *search_job.TRAIN, sigma=0.3)
+
+
+def test_operators_are_deterministic_and_valid(shader_nodes):
+    config = GeneticConfig(population=12)
+    ops = Operators(shader_nodes, config)
+
+    def generations(seed):
+        rng = np.random.default_rng(seed)
+        seen: set = set()
+        pops = [initial_population(ops, rng, seen)]
+        for _ in range(3):
+            ranks = pareto_ranks(rng.random(12), rng.random(12), rng)
+            pops.append(next_generation(pops[-1], ranks, ops, rng, seen))
+        return pops
+
+    first, again, other = generations(1), generations(1), generations(2)
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(np.stack(a), np.stack(b))
+    assert any(not np.array_equal(np.stack(a), np.stack(b)) for a, b in zip(first[1:], other[1:]))
+    limits = np.array([len(smoothjax.FAMILIES), len(smoothjax.CORRELATIONS), len(smoothjax.SAMPLE_COUNTS)])
+    allowed = {f for n in shader_nodes for f in n.families}
+    for pop in first:
+        genomes = np.stack(pop)
+        assert genomes.shape == (12, len(shader_nodes), 3)
+        assert np.all(genomes >= 0) and np.all(genomes < limits)
+        assert {smoothjax.FAMILIES[f] for f in np.unique(genomes[..., 0])} <= allowed | {"gaussian"}
+    # The initial population holds the uniform guesses (each family, MSAA 2..32).
+    first_keys = {np.stack(first[0])[i].tobytes() for i in range(12)}
+    assert any(len(set(map(tuple, g[:, 0:1].tolist()))) == 1 for g in first[0])
+    assert len(first_keys) == 12  # no duplicates
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    return search_job.make_setup(tmp_path_factory.mktemp("timings"))
+
+
+@pytest.fixture(scope="module")
+def reference(setup):
+    return run(setup, search_job.CONFIG, progress=False, retime=False)
+
+
+def test_search_finds_a_frontier_better_than_uniform(setup, reference):
+    """The frontier holds every individual that no other beats in both predicted time and
+    error; it reaches an error no larger than every uniform guess's."""
+    errors, times = reference.errors, reference.predicted_relative
+    assert len(errors) == search_job.CONFIG.population * search_job.CONFIG.generations * search_job.CONFIG.restarts
+    front = [(p.seconds, p.error) for p in reference.frontier]
+    assert all(a[0] <= b[0] and a[1] > b[1] for a, b in zip(front, front[1:]))
+    assert min(e for _, e in front) == pytest.approx(np.nanmin(errors))
+    assert dominates([(p.relative_time, p.error) for p in reference.frontier],
+                     list(zip(times.tolist(), errors.tolist())))
+    uniform = [e for e, label in zip(errors, reference.labels) if not label.startswith("r")]
+    assert min(e for _, e in front) <= min(uniform)
+    fam = reference.shares["families"]
+    assert sum(fam.values()) == pytest.approx(1.0)
+    assert shares(setup.nodes, [p.policy for p in reference.frontier]) == reference.shares
+
+
+def test_search_is_deterministic(setup, reference):
+    again = run(setup, search_job.CONFIG, progress=False, retime=False)
+    np.testing.assert_array_equal(again.genomes, reference.genomes)
+    np.testing.assert_array_equal(again.errors, reference.errors)
+
+
+def test_interrupted_search_resumes_to_the_same_frontier(setup, reference, tmp_path):
+    checkpoint = tmp_path / "search.npz"
+    with pytest.raises(SearchInterrupted):
+        run(setup, search_job.CONFIG, checkpoint=checkpoint, progress=False, retime=False, stop_after=4)
+    assert checkpoint.exists()
+    resumed = run(setup, search_job.CONFIG, checkpoint=checkpoint, progress=False, retime=False)
+    assert resumed.evaluations == search_job.CONFIG.generations * search_job.CONFIG.restarts - 4
+    np.testing.assert_array_equal(resumed.genomes, reference.genomes)
+    np.testing.assert_array_equal(resumed.errors, reference.errors)
+    assert [p.label for p in resumed.frontier] == [p.label for p in reference.frontier]
+
+
+def _job(args, env=None, **kw):
+    full_env = dict(os.environ, PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", **(env or {}))
+    return subprocess.Popen([sys.executable, str(JOB), *map(str, args)], env=full_env, cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, **kw)
+
+
+def _finish(proc, timeout=600):
+    out, err = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, err.decode()[-3000:]
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    """An uninterrupted search in its own process, on one device: (result JSON, timing cache).
+    The other runs share its timing cache, so their cost models (fitted to cached timings) are
+    the same and any difference comes from the search itself."""
+    folder = tmp_path_factory.mktemp("straight")
+    out = folder / "straight.json"
+    _finish(_job([out, folder / "unused.npz", folder / "cache"]))
+    return json.loads(out.read_text()), folder / "cache"
+
+
+@pytest.mark.slow
+def test_kill_9_midway_then_rerun_gives_the_same_frontier(straight, tmp_path):
+    a, cache = straight
+    checkpoint = tmp_path / "killed.npz"
+    proc = _job([tmp_path / "never.json", checkpoint, cache, 1.0])
+    deadline = time.time() + 300
+    while not checkpoint.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    time.sleep(1.5)  # one or two generations past the first checkpoint
+    assert proc.poll() is None, "the job finished before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    assert not (tmp_path / "never.json").exists()
+    resumed = tmp_path / "resumed.json"
+    _finish(_job([resumed, checkpoint, cache]))
+    b = json.loads(resumed.read_text())
+    assert a["genomes"] == b["genomes"] and a["errors"] == b["errors"]
+    assert a["frontier"] == b["frontier"]
+
+
+@pytest.mark.slow
+def test_four_simulated_devices_give_the_same_frontier(straight, tmp_path):
+    a, cache = straight
+    four = tmp_path / "four.json"
+    _finish(_job([four, tmp_path / "b.npz", cache],
+                 env={"XLA_FLAGS": "--xla_force_host_platform_device_count=4"}))
+    b = json.loads(four.read_text())
+    assert (a["devices"], b["devices"]) == (1, 4)
+    assert a["genomes"] == b["genomes"]
+    np.testing.assert_allclose(a["errors"], b["errors"], rtol=1e-6)
+    assert [f[:2] for f in a["frontier"]] == [f[:2] for f in b["frontier"]]
+
+
+def test_cost_model_ranks_real_timings(setup, reference):
+    """The calibrated cost model against real timings of random evaluated individuals: the rank
+    correlation is reported (a weak sanity bound is asserted; the benchmark reports the value)."""
+    picks = np.random.default_rng(0).choice(len(reference.genomes), size=6, replace=False)
+    check = setup.cost_model.validate(setup.timer, [reference.genomes[i] for i in picks])
+    assert check["count"] == 6 and -1.0 <= check["spearman"] <= 1.0
+    assert all(s > 0 for s in check["measured_s"])
+    # The fitted line is increasing in priced operations.
+    assert setup.cost_model.slope > 0
