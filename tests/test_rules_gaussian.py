@@ -29,9 +29,20 @@ def _grid(case):
             yield mu, sigma
 
 
+_COMPILED: dict = {}
+
+
+def _compiled(fn, family):
+    """One compiled smoothed program per function and family, sigma a traced argument (a
+    program per grid point would spend the test's time compiling)."""
+    key = (fn, family)
+    if key not in _COMPILED:
+        _COMPILED[key] = jax.jit(lambda x, s: smoothjax.smooth_moments(fn, s, policy=family)(x))
+    return _COMPILED[key]
+
+
 def _ours(case, mu, sigma, dtype=jnp.float64, family="gaussian"):
-    fn = jax.jit(lambda x: smoothjax.smooth_moments(case.fn, sigma, policy=family)(x))
-    mean, var = fn(jnp.asarray(mu, dtype))
+    mean, var = _compiled(case.fn, family)(jnp.asarray(mu, dtype), jnp.asarray(sigma, dtype))
     return float(mean), float(var)
 
 

@@ -26,9 +26,20 @@ BOX_ONLY = ["tanh", "logistic", "erf"]
 TRUNCATED = ["log", "log1p", "sqrt", "x**0.5", "x**2.5", "rsqrt", "recip", "x**-2", "cbrt", "tan"]
 
 
+_COMPILED: dict = {}
+
+
+def _compiled(fn, family):
+    """One compiled smoothed program per function and family, sigma a traced argument (a
+    program per grid point would spend the test's time compiling)."""
+    key = (fn, family)
+    if key not in _COMPILED:
+        _COMPILED[key] = jax.jit(lambda x, s: smoothjax.smooth_moments(fn, s, policy=family)(x))
+    return _COMPILED[key]
+
+
 def _ours(case, mu, sigma, family):
-    fn = jax.jit(lambda x: smoothjax.smooth_moments(case.fn, sigma, policy=family)(x))
-    mean, var = fn(jnp.asarray(mu, jnp.float64))
+    mean, var = _compiled(case.fn, family)(jnp.asarray(mu, jnp.float64), jnp.asarray(sigma, jnp.float64))
     return float(mean), float(var)
 
 
