@@ -29,6 +29,12 @@ def _curve(msaa: Sequence[Point]) -> list[Point]:
     return [msaa[i] for i in pareto(msaa)]
 
 
+def _loglog(x: float, x0: float, x1: float, y0: float, y1: float) -> float:
+    """y at x on the straight line through (x0, y0) and (x1, y1) in log-log coordinates."""
+    w = math.log(x / x0) / math.log(x1 / x0) if x1 != x0 else 0.0
+    return math.exp((1 - w) * math.log(y0) + w * math.log(y1))
+
+
 def msaa_error_at(msaa: Sequence[Point], time: float) -> tuple[float, bool]:
     """MSAA's error at `time` (interpolated in log-log; below its fastest point, that point's
     error) and whether it was extrapolated past the largest sample count."""
@@ -37,8 +43,7 @@ def msaa_error_at(msaa: Sequence[Point], time: float) -> tuple[float, bool]:
         return curve[0][1], False
     for (t0, e0), (t1, e1) in zip(curve, curve[1:]):
         if t0 <= time <= t1:
-            w = math.log(time / t0) / math.log(t1 / t0) if t1 > t0 else 0.0
-            return math.exp((1 - w) * math.log(e0) + w * math.log(e1)), False
+            return _loglog(time, t0, t1, e0, e1), False
     t_last, e_last = curve[-1]
     return e_last * math.sqrt(t_last / time), True
 
@@ -51,8 +56,7 @@ def msaa_time_for(msaa: Sequence[Point], error: float) -> tuple[float, bool]:
         return curve[0][0], False
     for (t0, e0), (t1, e1) in zip(curve, curve[1:]):
         if e1 <= error <= e0:
-            w = math.log(error / e0) / math.log(e1 / e0) if e0 > e1 else 0.0
-            return math.exp((1 - w) * math.log(t0) + w * math.log(t1)), False
+            return _loglog(error, e0, e1, t0, t1), False
     t_last, e_last = curve[-1]
     return t_last * (e_last / error) ** 2, True
 

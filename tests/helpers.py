@@ -83,3 +83,20 @@ def close(ours: float, ref: float, rtol: float, atol: float) -> bool:
     if np.isinf(ref):
         return bool(np.isinf(ours) and np.sign(ours) == np.sign(ref))
     return bool(abs(ours - ref) <= atol + rtol * abs(ref))
+
+
+_COMPILED: dict = {}
+
+
+def compiled_moments(fn: Callable, family: str) -> Callable:
+    """One compiled `smooth_moments(fn, sigma, policy=family)` per function and family, taking
+    `(x, sigma)` with sigma traced (a program per grid point would spend the tests' time
+    compiling)."""
+    import jax
+
+    import smoothjax
+
+    key = (fn, family)
+    if key not in _COMPILED:
+        _COMPILED[key] = jax.jit(lambda x, s: smoothjax.smooth_moments(fn, s, policy=family)(x))
+    return _COMPILED[key]

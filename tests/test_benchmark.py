@@ -64,3 +64,24 @@ def test_bad_arguments_are_clear_errors(capsys):
         bench.main(["--size", "big"])
     assert "--size must look like 480x320" in capsys.readouterr().err
     assert bench.main(["--scenes", "teapot", "--out", "/nonexistent"]) == 2
+
+
+def test_msaa_interpolation_is_exact_on_a_power_law():
+    """On a Monte Carlo curve (error = c / sqrt(time)) the log-log interpolation and the
+    extrapolation past the last count are exact; dominance and the paper's choices behave."""
+    from benchmarks import _compare as cmp
+
+    curve = [(t, 0.2 / math.sqrt(t)) for t in (1.0, 2.0, 4.0, 8.0, 16.0, 32.0)]
+    for t in (1.5, 3.0, 20.0, 100.0):
+        err, extrapolated = cmp.msaa_error_at(curve, t)
+        assert err == pytest.approx(0.2 / math.sqrt(t), rel=1e-12) and extrapolated == (t > 32)
+        back, _ = cmp.msaa_time_for(curve, err)
+        assert back == pytest.approx(t, rel=1e-9)
+    assert cmp.msaa_error_at(curve, 0.5) == (0.2, False)
+    assert cmp.dominates([(1, 0.1), (3, 0.01)], [(2, 0.1), (3, 0.02)])
+    assert not cmp.dominates([(1, 0.1)], [(0.5, 0.2)])
+    assert cmp.dominates([(1.05, 0.1)], [(1.0, 0.1)], time_slack=1.1)
+    points = [(1, 0.3), (4, 0.1), (9, 0.05)]
+    assert cmp.choose_within(points, 5) == 1 and cmp.choose_within(points, 0.5) == 0
+    assert cmp.closest_in_time(points, 5) == 1 and cmp.lowest_error(points) == 2
+    assert cmp.pareto([(2, 0.1), (1, 0.2), (3, 0.15), (4, 0.05)]) == [1, 0, 3]

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import smoothjax
-from helpers import kernel_moments
+from helpers import compiled_moments as _compiled, kernel_moments
 from rule_table import CASES, MUS
 
 
@@ -27,18 +27,6 @@ def _grid(case):
             continue
         for sigma in case.sigmas:
             yield mu, sigma
-
-
-_COMPILED: dict = {}
-
-
-def _compiled(fn, family):
-    """One compiled smoothed program per function and family, sigma a traced argument (a
-    program per grid point would spend the test's time compiling)."""
-    key = (fn, family)
-    if key not in _COMPILED:
-        _COMPILED[key] = jax.jit(lambda x, s: smoothjax.smooth_moments(fn, s, policy=family)(x))
-    return _COMPILED[key]
 
 
 def _ours(case, mu, sigma, dtype=jnp.float64, family="gaussian"):

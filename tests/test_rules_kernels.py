@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import smoothjax
-from helpers import kernel_moments
+from helpers import compiled_moments as _compiled, kernel_moments
 from rule_table import BY_NAME, MUS
 
 SQ3, SQ6 = np.sqrt(3.0), np.sqrt(6.0)
@@ -24,18 +24,6 @@ PLAIN = ["sin", "cos", "exp", "exp2", "expm1", "sinh", "cosh", "x**2", "x**3", "
          "sign", "relu", "min_c", "clamp", "step_gt", "step_le"]
 BOX_ONLY = ["tanh", "logistic", "erf"]
 TRUNCATED = ["log", "log1p", "sqrt", "x**0.5", "x**2.5", "rsqrt", "recip", "x**-2", "cbrt", "tan"]
-
-
-_COMPILED: dict = {}
-
-
-def _compiled(fn, family):
-    """One compiled smoothed program per function and family, sigma a traced argument (a
-    program per grid point would spend the test's time compiling)."""
-    key = (fn, family)
-    if key not in _COMPILED:
-        _COMPILED[key] = jax.jit(lambda x, s: smoothjax.smooth_moments(fn, s, policy=family)(x))
-    return _COMPILED[key]
 
 
 def _ours(case, mu, sigma, family):

@@ -47,6 +47,7 @@ import smoothjax
 from smoothjax import Policy
 
 from ._nelder_mead import _solve, param_dtype
+from .._losses import clipped_rmse, rmse
 
 #: The loss a non-finite objective value is replaced by.
 NONFINITE_LOSS = 1e30
@@ -219,60 +220,6 @@ def _float_dtype(tree: Any) -> Any:
     dts = [jnp.result_type(x) for x in jax.tree_util.tree_leaves(tree)]
     dts = [d for d in dts if jnp.issubdtype(d, jnp.floating)]
     return jnp.result_type(*dts) if dts else jnp.float32
-
-
-def rmse(outputs: Any, target: Any) -> Any:
-    """Plain RMSE over every value of two matching pytrees (the generic default loss).
-
-    **Arguments:**
-
-    - `outputs`, `target`: pytrees with the same number of leaves, leaf by leaf of equal shape.
-
-    **Returns:** the RMSE, a traced scalar.
-
-    !!! Example
-        ```python
-        rmse((a, b), (a_true, b_true))
-        ```
-    """
-    leaves = jax.tree_util.tree_leaves(outputs)
-    tleaves = jax.tree_util.tree_leaves(target)
-    if len(leaves) != len(tleaves):
-        raise ValueError(f"outputs have {len(leaves)} leaves, the target {len(tleaves)}")
-    sq = [jnp.sum(jnp.square(jnp.asarray(a) - jnp.asarray(b))) for a, b in zip(leaves, tleaves)]
-    count = sum(int(np.size(b)) for b in tleaves)
-    return jnp.sqrt(sum(sq) / count)
-
-
-def clipped_rmse(outputs: Any, target: Any) -> Any:
-    """The D12 training error in JAX: RMSE over (n, 3) values, both clipped to [0, 1] with NaN
-    as 0. `outputs` is a scene's `(r, g, b)` tuple (or one grey array), `target` an (n, 3) array
-    (the `TrainingSet.ground_truth`). Matches `smoothjax.render.training_error`.
-
-    **Arguments:**
-
-    - `outputs`: `(r, g, b)` planes of n values each, or one grey array of n values.
-    - `target`: the (n, 3) reference.
-
-    **Returns:** the RMSE, a traced float32 scalar.
-
-    !!! Example
-        ```python
-        clipped_rmse(smoothed(x, y, t), ts.ground_truth)
-        ```
-    """
-    if isinstance(outputs, (tuple, list)):
-        planes = list(outputs)
-    else:
-        planes = [outputs] * 3
-    est = jnp.stack([jnp.asarray(p).reshape(-1) for p in planes], axis=-1)
-    ref = jnp.asarray(target).reshape(est.shape)
-
-    def clip(a):
-        a = jnp.clip(a.astype(jnp.float32), 0.0, 1.0)
-        return jnp.where(jnp.isnan(a), 0.0, a)
-
-    return jnp.sqrt(jnp.mean(jnp.square(clip(est) - clip(ref))))
 
 
 def adjust_std_scale(

@@ -18,25 +18,9 @@ from jax.sharding import Mesh, PartitionSpec
 
 from .. import _api, _compat
 from .._policy import Policy
+from .._losses import clipped_rmse, rmse
 
 Loss = Callable[[Any, Any], Any]
-
-
-def rmse(estimate: Any, target: Any) -> Any:
-    """Root mean square difference over every leaf and element."""
-    pairs = list(zip(jax.tree_util.tree_leaves(estimate), jax.tree_util.tree_leaves(target)))
-    total = sum(jnp.sum(jnp.square(jnp.asarray(e, jnp.float32) - t)) for e, t in pairs)
-    count = sum(int(np.prod(np.shape(t))) for _, t in pairs)
-    return jnp.sqrt(total / count)
-
-
-def clipped_rmse(estimate: Any, target: Any) -> Any:
-    """The shader error (D12): RMSE of values clipped to [0, 1], NaN counted as 0."""
-    def clip(v):
-        v = jnp.asarray(v, jnp.float32)
-        return jnp.clip(jnp.where(jnp.isnan(v), 0.0, v), 0.0, 1.0)
-
-    return rmse(jax.tree_util.tree_map(clip, estimate), jax.tree_util.tree_map(clip, target))
 
 
 class PopulationEvaluator:
