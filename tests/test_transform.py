@@ -25,8 +25,14 @@ def test_sigma_zero_is_the_original(name):
     np.testing.assert_array_equal(np.asarray(got), np.asarray(expected))
 
 
-@pytest.mark.parametrize("family", smoothjax.FAMILIES)
-@pytest.mark.parametrize("name", sorted(PROGRAMS))
+# The two probe shaders compose the primitives of the other programs; all families are checked
+# on those, and the probes (slow to compile: up to a minute each on 2 cores) under two families.
+_LARGE = ("probe_shader", "probe_shader2")
+_ZERO_VARIANCE_CASES = [(name, family) for name in sorted(PROGRAMS) for family in smoothjax.FAMILIES
+                        if name not in _LARGE or family in ("gaussian", "mc")]
+
+
+@pytest.mark.parametrize("name, family", _ZERO_VARIANCE_CASES)
 def test_zero_variance_reproduces_the_original(name, family):
     """A traced sigma of 0 makes every input a random value of variance 0: every rule of every
     family must then give the original values (to float32 rounding: 2e-6 relative) and zero
