@@ -612,15 +612,22 @@ class Node:
         return _select(table[self.gene.count], [by_order[k] for k in orders])
 
 
-def masked_moments(values: Any, valid: Any, weights: Any = None) -> tuple[Any, Any]:
+def masked_moments(
+    values: Any, valid: Any, weights: Any = None, shift_index: int = 0
+) -> tuple[Any, Any]:
     """Weighted mean and variance over axis 0 of the entries where `valid`, renormalising the
     weights; NaN where no entry is valid."""
     w = valid.astype(values.dtype) if weights is None else jnp.where(valid, weights, 0.0)
     total = jnp.sum(w, axis=0)
     safe_total = jnp.where(total > 0, total, 1.0)
-    clean = jnp.where(valid, values, 0.0)
-    mean = jnp.sum(w * clean, axis=0) / safe_total
-    var = jnp.sum(w * jnp.square(jnp.where(valid, values - mean, 0.0)), axis=0) / safe_total
+    # Moments of the deviations from one sample (`shift_index`: quadrature's central node):
+    # equal samples give a variance of exactly 0, where the rounding of a plain mean (eps |x|,
+    # 1e23 at 1e30 in float32) squared overflows.
+    shift = jnp.where(valid[shift_index], values[shift_index], 0.0)
+    dev = jnp.where(valid, values - shift, 0.0)
+    dev_mean = jnp.sum(w * dev, axis=0) / safe_total
+    mean = shift + dev_mean
+    var = jnp.sum(w * jnp.square(jnp.where(valid, dev - dev_mean, 0.0)), axis=0) / safe_total
     nan = jnp.asarray(jnp.nan, values.dtype)
     return jnp.where(total > 0, mean, nan), jnp.where(total > 0, var, nan)
 

@@ -46,7 +46,9 @@ def _moments(node, invals, k):
     wr = jnp.broadcast_to(weights.reshape((-1,) + (1,) * (values.ndim - 1)), values.shape)
     # Nodes outside the primitive's domain (sqrt of a negative node) are left out.
     keep = jnp.isfinite(values) if valid is None else valid & jnp.isfinite(values)
-    return masked_moments(values, keep, wr)
+    # Deviations from the central node (z = 0): the extreme nodes' values can be further apart
+    # than the dtype's range (a product at 1e30 * 1.7e8 in float32) where each is representable.
+    return masked_moments(values, keep, wr, shift_index=values.shape[0] // 2)
 
 
 def _expand(z, like):
