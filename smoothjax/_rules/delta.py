@@ -32,14 +32,16 @@ def delta_rule(node, *invals, **params):
         return jax.jvp(f, (args[i],), (jnp.ones_like(args[i]),))[1]
 
     grads = {i: partial(i) for i in real}
-    var = sum(jnp.square(grads[i]) * invals[i].var for i in real)
+    # (f' sigma)^2, not f'^2 v, and 0 where sigma is 0: a steep point (f' = 1e30, or an infinite
+    # f' = -1e60 for 1/x at 1e-30 in float32) of an exact input gives 0, not inf * 0.
+    spreads = {i: jnp.where(invals[i].var > 0, grads[i] * invals[i].std, 0.0) for i in real}
+    var = sum(jnp.square(spreads[i]) for i in real)
     if len(real) == 2:
         a, b = (invals[i] for i in real)
         # Linearisation's own correlation: the affine one (gradients of the unsmoothed operands),
         # whatever the gene says, so that affine sub-programs come out exactly.
         rho = 1.0 if a is b else node.affine_rho(a, b)
-        cov = rho * a.std * b.std
-        var = var + 2.0 * grads[real[0]] * grads[real[1]] * cov
+        var = var + 2.0 * rho * spreads[real[0]] * spreads[real[1]]
     return [node.output(means[0], var)]
 
 
