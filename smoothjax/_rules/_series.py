@@ -38,8 +38,10 @@ def series_moments(
     m2, m4 = kernel
     f0, f1, f2, f3, f4 = derivatives(f, mu, 4)
     w2 = jnp.square(w)
-    mean = f0 + f2 * (m2 * w2 / 2) + f4 * (m4 * w2 * w2 / 24)
-    var = jnp.square(f1) * (m2 * w2) + w2 * w2 * (
-        jnp.square(f2) * ((m4 - m2 * m2) / 4) + f1 * f3 * (m4 / 3)
-    )
+    # Derivatives times powers of w before squaring: f'^2 w^2 as (f' w)^2, so that a steep
+    # function at a narrow kernel (f' = 2.6e23 for exp(50 x) at x = 1, w = 1e-12, in float32)
+    # gives its representable variance instead of inf * w^2 or inf * 0.
+    a1, a2, a3 = f1 * w, f2 * w2, (f3 * w2) * w
+    mean = f0 + a2 * (m2 / 2) + (f4 * w2) * w2 * (m4 / 24)
+    var = jnp.square(a1) * m2 + jnp.square(a2) * ((m4 - m2 * m2) / 4) + a1 * a3 * (m4 / 3)
     return mean, jnp.maximum(var, 0.0)
