@@ -105,40 +105,78 @@ def _sinc(x):
     return jnp.sinc(x / np.pi)
 
 
-def box_sin(mu, v):
-    def closed(m, r):
-        mean = jnp.sin(m) * _sinc(r)
-        second = 0.5 - 0.5 * jnp.cos(2.0 * m) * _sinc(2.0 * r)
-        return mean, second - jnp.square(mean)
+def _even_moments(kernel: str, count: int) -> list[float]:
+    """E[T^(2j)], j = 0..count, of the unit box (1 / (2j + 1)) or tent (2 / ((2j + 1)(2j + 2)))."""
+    if kernel == "box":
+        return [1.0 / (2 * j + 1) for j in range(count + 1)]
+    return [2.0 / ((2 * j + 1) * (2 * j + 2)) for j in range(count + 1)]
 
-    return _with_series(closed, jnp.sin, mu, SQRT3 * safe_sqrt(v), _series.BOX)
+
+def _trig_series(kernel: str, count: int = 10):
+    """Power-series coefficients in u = x^2 of C(x) = E[cos(xT)], A(x) = E[sin^2(xT)] =
+    (1 - C(2x)) / 2 and B(x) = Var[cos(xT)] = (1 + C(2x)) / 2 - C(x)^2 (B starts at u^2)."""
+    mom = _even_moments(kernel, count)
+    fact = [float(np.prod(np.arange(1, 2 * j + 1))) for j in range(count + 1)]
+    c = np.array([(-1) ** j * mom[j] / fact[j] for j in range(count + 1)])
+    c2 = c * 4.0 ** np.arange(count + 1)
+    a = -0.5 * c2
+    a[0] = 0.0
+    b = 0.5 * c2 - np.convolve(c, c)[: count + 1]
+    b[0] = 0.0
+    return c.tolist(), a.tolist(), b.tolist()
+
+
+_TRIG_SERIES = {kernel: _trig_series(kernel) for kernel in ("box", "tent")}
+
+
+def _horner(coefs, u):
+    out = coefs[-1]
+    for co in reversed(coefs[:-1]):
+        out = out * u + co
+    return out
+
+
+def _trig_parts(x, kernel: str):
+    """(C, A, B) of `_trig_series` at the kernel half-width x: the series below x = 1/2 (where
+    the closed forms' B = (1 + C(2x)) / 2 - C(x)^2 loses every digit: B = O(x^4)), the closed
+    forms above (B >= 1e-3 there)."""
+    small = x < 0.5
+    xs, xc = jnp.where(small, x, 0.0), jnp.where(small, 1.0, x)
+    u = jnp.square(xs)
+    cs, as_, bs = (_horner(co, u) for co in _TRIG_SERIES[kernel])
+    if kernel == "box":
+        char, char2 = _sinc(xc), _sinc(2.0 * xc)
+    else:
+        char, char2 = jnp.square(_sinc(0.5 * xc)), jnp.square(_sinc(xc))
+    a_c = 0.5 * (1.0 - char2)
+    b_c = 0.5 * (1.0 + char2) - jnp.square(char)
+    return jnp.where(small, cs, char), jnp.where(small, as_, a_c), jnp.where(small, bs, b_c)
+
+
+def _kernel_trig(mu, width, kernel: str, cosine: bool):
+    """sin or cos of mu + width T: with y = width T, sin(mu + y) = sin(mu) cos(y) + cos(mu) sin(y)
+    and E[sin(y)] = E[sin(y) cos(y)] = 0, so E = sin(mu) C and Var = sin^2(mu) B + cos^2(mu) A
+    (cos: E = cos(mu) C, Var = cos^2(mu) B + sin^2(mu) A): two positive terms, nothing cancels."""
+    c1, a, b = _trig_parts(width, kernel)
+    sn, cs = jnp.sin(mu), jnp.cos(mu)
+    lead, other = (cs, sn) if cosine else (sn, cs)
+    return lead * c1, jnp.square(lead) * b + jnp.square(other) * a
+
+
+def box_sin(mu, v):
+    return _kernel_trig(mu, SQRT3 * safe_sqrt(v), "box", cosine=False)
 
 
 def box_cos(mu, v):
-    def closed(m, r):
-        mean = jnp.cos(m) * _sinc(r)
-        second = 0.5 + 0.5 * jnp.cos(2.0 * m) * _sinc(2.0 * r)
-        return mean, second - jnp.square(mean)
-
-    return _with_series(closed, jnp.cos, mu, SQRT3 * safe_sqrt(v), _series.BOX)
+    return _kernel_trig(mu, SQRT3 * safe_sqrt(v), "box", cosine=True)
 
 
 def tent_sin(mu, v):
-    def closed(m, w):
-        mean = jnp.sin(m) * jnp.square(_sinc(0.5 * w))
-        second = 0.5 - 0.5 * jnp.cos(2.0 * m) * jnp.square(_sinc(w))
-        return mean, second - jnp.square(mean)
-
-    return _with_series(closed, jnp.sin, mu, SQRT6 * safe_sqrt(v), _series.TENT)
+    return _kernel_trig(mu, SQRT6 * safe_sqrt(v), "tent", cosine=False)
 
 
 def tent_cos(mu, v):
-    def closed(m, w):
-        mean = jnp.cos(m) * jnp.square(_sinc(0.5 * w))
-        second = 0.5 + 0.5 * jnp.cos(2.0 * m) * jnp.square(_sinc(w))
-        return mean, second - jnp.square(mean)
-
-    return _with_series(closed, jnp.cos, mu, SQRT6 * safe_sqrt(v), _series.TENT)
+    return _kernel_trig(mu, SQRT6 * safe_sqrt(v), "tent", cosine=True)
 
 
 def _shr(x):
@@ -148,19 +186,33 @@ def _shr(x):
     return jnp.where(small, 1.0 + jnp.square(x) / 6.0, jnp.sinh(xs) / xs)
 
 
+def _log_shr(x):
+    """log(sinh(x) / x) for x > 0 (the closed forms' widths), without overflow:
+    x - log(2x) + log1p(-e^(-2x)) (an absolute error of a few eps, a relative one on the result)."""
+    return x - jnp.log(2.0 * x) + jnp.log1p(-jnp.exp(-2.0 * x))
+
+
 def box_exp(mu, v):
+    """E = e^m shr(r), Var = e^(2m) (shr(2r) - shr(r)^2) = e^(2m) shr(2r) (1 - tanh(r) / r),
+    the factors summed in the exponent: e^m underflows where shr(r) overflows (m = -1e6 with
+    r = 1.7e3), and 0 * inf would be NaN."""
+
     def closed(m, r):
-        mean = jnp.exp(m) * _shr(r)
-        var = jnp.exp(2.0 * m) * (_shr(2.0 * r) - jnp.square(_shr(r)))
+        mean = jnp.exp(m + _log_shr(r))
+        var = jnp.exp(2.0 * m + _log_shr(2.0 * r)) * (1.0 - jnp.tanh(r) / r)
         return mean, var
 
     return _with_series(closed, jnp.exp, mu, SQRT3 * safe_sqrt(v), _series.BOX)
 
 
 def tent_exp(mu, v):
+    """E = e^m shr(w/2)^2, Var = e^(2m) (shr(w)^2 - shr(w/2)^4)
+    = e^(2m) shr(w)^2 (1 - (tanh(w/2) / (w/2))^2), in the exponent as for the box."""
+
     def closed(m, w):
-        mean = jnp.exp(m) * jnp.square(_shr(0.5 * w))
-        var = jnp.exp(2.0 * m) * (jnp.square(_shr(w)) - jnp.square(_shr(0.5 * w)) ** 2)
+        half = 0.5 * w
+        mean = jnp.exp(m + 2.0 * _log_shr(half))
+        var = jnp.exp(2.0 * m + 2.0 * _log_shr(w)) * (1.0 - jnp.square(jnp.tanh(half) / half))
         return mean, var
 
     return _with_series(closed, jnp.exp, mu, SQRT6 * safe_sqrt(v), _series.TENT)
@@ -215,7 +267,18 @@ def box_tanh(mu, v):
         second = 1.0 - (jnp.tanh(a) - jnp.tanh(b)) / (2.0 * r)
         return mean, second - jnp.square(mean)
 
-    return _with_series(closed, jnp.tanh, mu, SQRT3 * safe_sqrt(v), _series.BOX)
+    return _saturated(closed, jnp.tanh, mu, SQRT3 * safe_sqrt(v), 20.0)
+
+
+def _saturated(closed, f, mu, r, level):
+    """A box over which f is +-1 to within 1e-17 (|mu| - r > level) gives (sign(mu), 0): there
+    the antiderivative differences cancel (mu = 1e30 rounds mu +- r to mu, and a mean of 0
+    comes out). Elsewhere the closed form, at a mean clipped to where it is used, so that the
+    unused branch stays finite (and its gradient too)."""
+    sat = jnp.abs(mu) - r > level
+    bound = level + 1.0 + r
+    mean, var = _with_series(closed, f, jnp.clip(mu, -bound, bound), r, _series.BOX)
+    return jnp.where(sat, jnp.sign(mu), mean), jnp.where(sat, 0.0, var)
 
 
 def box_logistic(mu, v):
@@ -245,7 +308,7 @@ def box_erf(mu, v):
         second = (g2(m + r) - g2(m - r)) / (2.0 * r)
         return mean, second - jnp.square(mean)
 
-    return _with_series(closed, erf, mu, SQRT3 * safe_sqrt(v), _series.BOX)
+    return _saturated(closed, erf, mu, SQRT3 * safe_sqrt(v), 6.0)
 
 
 def _homogeneous_sums(a, b, n):
@@ -270,27 +333,43 @@ def box_power(mu, v, n: int):
 
 
 def tent_power(mu, v, n: int):
-    """G2 = x^(k+2) / ((k+1)(k+2)) for the second difference; series for w < 0.1 |mu|."""
-
-    def moment(m, w, k):
-        g = lambda x: x ** (k + 2) / ((k + 1) * (k + 2))  # noqa: E731
-        return (g(m + w) - 2.0 * g(m) + g(m - w)) / jnp.square(w)
+    """The second difference of G2 = x^(k+2) / ((k+1)(k+2)) over (mu - w, mu, mu + w) divided
+    by w^2 is 2 h_k(mu + w, mu, mu - w) / ((k+1)(k+2)), h_k the complete homogeneous sum of
+    degree k: formed by recurrence, it has no cancellation, overflows only with the moment itself
+    (not (mu + w)^(k+2) at w = 2e8 in float32) and never forms w^(k+2) (which underflows at
+    w = 2e-6). Series for w < 0.1 |mu|."""
 
     def closed(m, w):
-        mean = moment(m, w, n)
-        return mean, moment(m, w, 2 * n) - jnp.square(mean)
+        a, c, b = m + w, m, m - w
+        h2 = _homogeneous_sums(a, b, 2 * n)
+        h3 = [jnp.ones_like(a)]
+        for k in range(1, 2 * n + 1):
+            h3.append(c * h3[-1] + h2[k])
+        mean = 2.0 * h3[n] / ((n + 1) * (n + 2))
+        return mean, 2.0 * h3[2 * n] / ((2 * n + 1) * (2 * n + 2)) - jnp.square(mean)
 
     w = SQRT6 * safe_sqrt(v)
     return _with_series(closed, lambda x: x**n, mu, w, _series.TENT, scale=jnp.abs(mu))
+
+
+def _unit_offset(mu, width):
+    """(width or 1, mu / width clipped to [-1, 1]): the kernel-unit position used by the
+    formulas that apply only where the kernel holds the kink (|mu| < width). In these units
+    nothing overflows (mu^2 or |mu + w|^3 at mu = 1e30 in float32, whose gradient would be NaN
+    through the unused branch) or underflows (w^4 at w = 1e-12)."""
+    ws = jnp.where(width > 0, width, 1.0)
+    return ws, jnp.clip(mu / ws, -1.0, 1.0)
 
 
 def box_abs(mu, v):
     r = SQRT3 * safe_sqrt(v)
     a = jnp.abs(mu)
     inside = a < r
-    rs = jnp.where(r > 0, r, 1.0)
-    mean = jnp.where(inside, (jnp.square(mu) + jnp.square(r)) / (2.0 * rs), a)
-    var = jnp.square(mu) + jnp.square(r) / 3.0 - jnp.square(mean)
+    rs, t = _unit_offset(mu, r)
+    t2 = jnp.square(t)
+    m_unit = 0.5 * (t2 + 1.0)  # E|t + U| for |t| < 1
+    mean = jnp.where(inside, rs * m_unit, a)
+    var = jnp.square(rs) * (t2 + 1.0 / 3.0 - jnp.square(m_unit))
     return mean, jnp.where(inside, var, jnp.square(r) / 3.0)
 
 
@@ -298,11 +377,11 @@ def tent_abs(mu, v):
     w = SQRT6 * safe_sqrt(v)
     a = jnp.abs(mu)
     inside = a < w
-    ws = jnp.where(w > 0, w, 1.0)
+    ws, t = _unit_offset(mu, w)
     cube = lambda x: jnp.abs(x) ** 3  # noqa: E731
-    mean_in = (cube(mu + ws) - 2.0 * cube(mu) + cube(mu - ws)) / (6.0 * jnp.square(ws))
-    mean = jnp.where(inside, mean_in, a)
-    var = jnp.square(mu) + jnp.square(w) / 6.0 - jnp.square(mean)
+    m_unit = (cube(t + 1.0) - 2.0 * cube(t) + cube(t - 1.0)) / 6.0
+    mean = jnp.where(inside, ws * m_unit, a)
+    var = jnp.square(ws) * (jnp.square(t) + 1.0 / 6.0 - jnp.square(m_unit))
     return mean, jnp.where(inside, var, jnp.square(w) / 6.0)
 
 
@@ -343,20 +422,20 @@ def relu(m, v, kernel: str):
     else:
         width = SQRT6 * safe_sqrt(v)
         kernel_var = jnp.square(width) / 6.0
-    ws = jnp.where(width > 0, width, 1.0)
+    ws, t = _unit_offset(m, width)  # in kernel units (see `_unit_offset`)
     pos = lambda x, p: jnp.maximum(x, 0.0) ** p  # noqa: E731
     if kernel == "box":
-        mean_in = pos(m + ws, 2) / (4.0 * ws) - pos(m - ws, 2) / (4.0 * ws)
-        second_in = (pos(m + ws, 3) - pos(m - ws, 3)) / (6.0 * ws)
+        mean_in = pos(t + 1.0, 2) / 4.0
+        second_in = pos(t + 1.0, 3) / 6.0
     else:
-        w2 = jnp.square(ws)
-        mean_in = (pos(m + ws, 3) - 2.0 * pos(m, 3) + pos(m - ws, 3)) / (6.0 * w2)
-        second_in = (pos(m + ws, 4) - 2.0 * pos(m, 4) + pos(m - ws, 4)) / (12.0 * w2)
+        mean_in = (pos(t + 1.0, 3) - 2.0 * pos(t, 3)) / 6.0
+        second_in = (pos(t + 1.0, 4) - 2.0 * pos(t, 4)) / 12.0
     above = m >= width
     below = m <= -width
-    mean = jnp.where(above, m, jnp.where(below, 0.0, mean_in))
+    mean = jnp.where(above, m, jnp.where(below, 0.0, ws * mean_in))
     var = jnp.where(
-        above, kernel_var, jnp.where(below, 0.0, second_in - jnp.square(mean_in))
+        above, kernel_var,
+        jnp.where(below, 0.0, jnp.square(ws) * (second_in - jnp.square(mean_in))),
     )
     return mean, jnp.maximum(var, 0.0)
 
@@ -377,21 +456,60 @@ def clip(mu, v, lo, hi, kernel: str):
     e2 = _relu_second(m - lo_, width, kernel) - _relu_second(m - hi_, width, kernel)
     e2 = e2 - 2.0 * span * m_hi
     mean = jnp.where(mirror, -(lo_ + e1), lo_ + e1)
+    var = e2 - jnp.square(e1)
+    # A kernel wider than the interval: the relu differences above cancel (both relus are about
+    # width / 4 at a width of 1e8 over [0, 1]); there the moments come about the interval's
+    # centre instead.
+    wide = width > hi - lo
+    finite = jnp.isfinite(lo) & jnp.isfinite(hi)
+    w_mean, w_var = _clip_wide(
+        mu, width, jnp.where(finite, lo, 0.0), jnp.where(finite, hi, 1.0), kernel
+    )
+    mean = jnp.where(wide, w_mean, mean)
+    var = jnp.where(wide, w_var, var)
     inside = (mu - width >= lo) & (mu + width <= hi)
     kernel_var = jnp.square(width) / (3.0 if kernel == "box" else 6.0)
-    return jnp.where(inside, mu, mean), jnp.maximum(
-        jnp.where(inside, kernel_var, e2 - jnp.square(e1)), 0.0
-    )
+    return jnp.where(inside, mu, mean), jnp.maximum(jnp.where(inside, kernel_var, var), 0.0)
+
+
+def _clip_wide(mu, width, lo, hi, kernel):
+    """Moments of clip(X) - c, c the centre of [lo, hi] (half-length h), for a compact kernel of
+    half-width `width`: E[(clip - c)^k] = (-h)^k P(X < lo) + h^k P(X > hi) + the integral of
+    (x - c)^k K(x) over [lo, hi], by 2-point Gauss-Legendre on the two pieces split at mu (the
+    integrand is a polynomial of degree <= 3 on each: exact). Every term is at most h^k."""
+    ws = jnp.where(width > 0, width, 1.0)
+    cdf = box_cdf if kernel == "box" else tent_cdf
+    c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    p_lo = cdf((lo - mu) / ws)
+    p_hi = cdf((mu - hi) / ws)  # the kernels are symmetric: P(X > hi) = F((mu - hi) / w)
+    a = jnp.clip(mu - ws, lo, hi)  # [a, b]: the kernel's support within [lo, hi]
+    b = jnp.clip(mu + ws, lo, hi)
+    split = jnp.clip(mu, a, b)
+    g = 0.5 / np.sqrt(3.0)
+    m1 = m2 = 0.0
+    for left, right in ((a, split), (split, b)):
+        length = right - left
+        for node in (0.5 - g, 0.5 + g):
+            x = left + length * node
+            u = (x - mu) / ws
+            dens = 0.5 / ws if kernel == "box" else jnp.maximum(1.0 - jnp.abs(u), 0.0) / ws
+            weight = 0.5 * length * dens
+            d = x - c
+            m1 = m1 + weight * d
+            m2 = m2 + weight * jnp.square(d)
+    e1 = h * (p_hi - p_lo) + m1
+    e2 = jnp.square(h) * (p_lo + p_hi) + m2
+    return c + e1, e2 - jnp.square(e1)
 
 
 def _relu_second(m, width, kernel):
-    ws = jnp.where(width > 0, width, 1.0)
+    ws, t = _unit_offset(m, width)  # in kernel units (see `_unit_offset`)
     pos = lambda x, p: jnp.maximum(x, 0.0) ** p  # noqa: E731
     if kernel == "box":
-        inner = (pos(m + ws, 3) - pos(m - ws, 3)) / (6.0 * ws)
+        inner = jnp.square(ws) * pos(t + 1.0, 3) / 6.0
         full = jnp.square(m) + jnp.square(ws) / 3.0
     else:
-        inner = (pos(m + ws, 4) - 2.0 * pos(m, 4) + pos(m - ws, 4)) / (12.0 * jnp.square(ws))
+        inner = jnp.square(ws) * (pos(t + 1.0, 4) - 2.0 * pos(t, 4)) / 12.0
         full = jnp.square(m) + jnp.square(ws) / 6.0
     return jnp.where(m >= width, full, jnp.where(m <= -width, 0.0, inner))
 
@@ -481,21 +599,25 @@ def fract_tent(mu, v):
     a, b = local - ws, local + ws
     length = b - a
     straddles = (a < 0.0) & (b >= 0.0) & (w > 0)
-    keep_left = -a / length >= 0.5
+    keep_left = -a / jnp.where(length > 0, length, 1.0) >= 0.5
     # Narrow single-side case: fract is linear on the kept side.
     mid = jnp.where(keep_left, 0.5 * a, 0.5 * b)
     half = jnp.where(keep_left, -0.5 * a, 0.5 * b)
     side_mean = jnp.where(keep_left, 1.0 + mid, mid)
     side_var = jnp.square(half) / 6.0
-    # Blended case.
+    # Blended case (on a harmless interval where it is not used: a second difference over a
+    # rounding-sized interval is 0 / 0, and its NaN would reach the gradient through the `where`).
+    blended = straddles & (length >= 0.25) & (length < 0.5)
     alpha = jnp.clip((length - 0.25) / 0.25, 0.0, 1.0)
-    lo = jnp.where(keep_left, a, alpha * a)
-    hi = jnp.where(keep_left, alpha * b, b)
+    lo = jnp.where(blended, jnp.where(keep_left, a, alpha * a), -0.25)
+    hi = jnp.where(blended, jnp.where(keep_left, alpha * b, b), 0.25)
     blend_mean = _second_difference(_periodic_f2, lo, hi, 1)
     blend_var = _second_difference(_periodic_f2, lo, hi, 2) - jnp.square(blend_mean)
-    # Plain tent.
-    plain_mean = _second_difference(_periodic_f2, a, b, 1)
-    plain_var = _second_difference(_periodic_f2, a, b, 2) - jnp.square(plain_mean)
+    # Plain tent (the same guard).
+    plain = length >= 0.5
+    a_p, b_p = jnp.where(plain, a, -0.5), jnp.where(plain, b, 0.5)
+    plain_mean = _second_difference(_periodic_f2, a_p, b_p, 1)
+    plain_var = _second_difference(_periodic_f2, a_p, b_p, 2) - jnp.square(plain_mean)
     linear_mean = jnp.where(local < 0, local + 1.0, local)
     mean = jnp.where(
         length >= 0.5,
