@@ -48,8 +48,9 @@ def gpu_report(out: Path, scenes=None, width: int = 1920, height: int = 1080,
         gt = render(scene.fn, width, height, samples=ground_truth_samples, sigma=0.5, seed=1_000_003)
         plain = lambda: render_planar(scene.fn, width, height)  # noqa: E731
         calls = [("no AA", plain)]
-        for n in (8, 32):
-            calls.append((f"msaa{n}", lambda n=n: render_planar(scene.fn, width, height, samples=n, sigma=0.5)))
+        for n in (8, 32):  # vectorised over the samples, as in the CPU report
+            msaa = smoothjax.smooth(scene.fn, 0.5, argnums=(0, 1), policy=f"msaa{n}")
+            calls.append((f"msaa{n}", lambda f=msaa: render_planar(f, width, height)))
         for label, policy in _policies(out, name):
             smoothed = smoothjax.smooth(scene.fn, 0.5, argnums=(0, 1), policy=policy)
             calls.append((f"ours {label}", lambda f=smoothed: render_planar(f, width, height)))

@@ -165,7 +165,7 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "",
         "Times are medians of 5 whole-frame renders relative to the no-AA render timed alternately "
         "in the same process (D13); errors are full-image L2 (RMSE of the clipped 8-bit values) "
-        "against a 1000-sample ground truth. Shown variants as the paper picks them: ours, the "
+        "against a 1000-sample ground truth. MSAA is the whole shader at n Gaussian-jittered positions per pixel (sigma 0.5 px), vectorised over the samples (the transform's uniform Monte Carlo policy, the same code path as ours). Shown variants as the paper picks them: ours, the "
         f"lowest error within {meta['time_budget']:g}x no AA; MSAA, the count closest in time to ours; "
         "Dorn et al., its lowest error. 'ours / MSAA' is our error over MSAA's interpolated at our "
         "time (in brackets: the best such ratio over our frontier); 'MSAA time / ours' is the "

@@ -115,12 +115,32 @@ def _search_setup(bench: SceneBench, ts, cache: Path):
     )
 
 
-def _frontier_variants(bench: SceneBench, result, method: str, gt) -> list[Variant]:
+def _frontier_variants(bench: SceneBench, result, method: str, gt, extra=()) -> list[Variant]:
+    """Every point of the search's frontier, and the uniform programs in `extra` (the cheapest
+    ones, which a noisy cost model can push off the training frontier), rendered and timed."""
+    points = list(result.frontier)
+    labels = {p.label for p in points}
+    points += [p for p in extra if p.label not in labels]
     out = []
-    for point in result.frontier:
+    for point in points:
         call = bench.frame(bench.smoothed(point.policy))
         out.append(bench.variant(method, point.label, call, gt, point.policy, point.error,
                                  point.policy.describe()))
+    return out
+
+
+def _uniform_points(setup, result, families) -> list:
+    """FrontierPoint-like records of the uniform initial guesses of `families` (their training
+    errors from the search)."""
+    from smoothjax.search import FrontierPoint
+
+    out = []
+    for family in families:
+        hits = [i for i, label in enumerate(result.labels) if label == family]
+        if hits:
+            genome = result.genomes[hits[0]]
+            out.append(FrontierPoint(setup.policy(genome), 0.0, 0.0, float(result.errors[hits[0]]),
+                                     False, family))
     return out
 
 
@@ -173,7 +193,11 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
 
     log("no AA and MSAA")
     noaa = bench.variant("no AA", "no AA", bench.plain_call, gt)
-    msaa = [bench.variant("msaa", f"msaa{n}", bench.frame(bench.fn, n), gt) for n in MSAA_COUNTS]
+    # MSAA is the whole program at n jittered positions per pixel, vectorised over the samples:
+    # the transform's uniform Monte Carlo policy, so that MSAA and ours run equally optimised
+    # code (the renderer's sample loop is up to 4x slower on XLA:CPU).
+    msaa = [bench.variant("msaa", f"msaa{n}", bench.frame(bench.smoothed(smoothjax.Policy.preset(f"msaa{n}"))),
+                          gt) for n in MSAA_COUNTS]
 
     log("search: preparing (nodes, correlations, evaluator, cost model)")
     setup = _search_setup(bench, ts, cache)
@@ -188,8 +212,10 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
         searches[method] = (result, time.perf_counter() - t0)
 
     log("rendering and timing the frontiers")
-    ours = _frontier_variants(bench, searches["ours"][0], "ours", gt)
-    dorn = _frontier_variants(bench, searches["dorn"][0], "dorn", gt)
+    ours = _frontier_variants(bench, searches["ours"][0], "ours", gt,
+                              _uniform_points(setup, searches["ours"][0], ("none", "delta")))
+    dorn = _frontier_variants(bench, searches["dorn"][0], "dorn", gt,
+                              _uniform_points(setup, searches["dorn"][0], ("none", "dorn")))
     stats: dict[str, Any] = {}
     log("variance adjustment and denoising")
     ours += _improvements(bench, ours, ts, gt, stats)
