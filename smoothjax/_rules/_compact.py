@@ -36,7 +36,7 @@ def register_compact(kernel: str) -> None:
     for name, moments in closed.items():
         unary(name, moments)
     unary("exp2", lambda mu, v: closed["exp"](mu * 0.6931471805599453, v * 0.4804530139182014))
-    unary("expm1", lambda mu, v: _shift(closed["exp"](mu, v), -1.0))
+    unary("expm1", kf.box_expm1 if kernel == "box" else kf.tent_expm1)
     unary("floor", lambda mu, v: kf.floor_from_fract(mu, v, fract, kernel))
     unary("ceil", lambda mu, v: _negate(kf.floor_from_fract(-mu, v, fract, kernel)))
     unary("round", lambda mu, v: kf.floor_from_fract(mu + 0.5, v, fract, kernel))
@@ -162,11 +162,6 @@ def register_compact(kernel: str) -> None:
         moments = lambda mu, v, lo, hi: kf.clip(mu, v, lo, hi, kernel)  # noqa: E731
         plain = lambda y: jnp.clip(y, lo, hi)  # noqa: E731
         return [node.output(*guarded(moments, x, lo, hi, plain=plain))]
-
-
-def _shift(moments, offset):
-    mean, var = moments
-    return mean + offset, var
 
 
 def _negate(moments):

@@ -186,36 +186,73 @@ def _shr(x):
     return jnp.where(small, 1.0 + jnp.square(x) / 6.0, jnp.sinh(xs) / xs)
 
 
+def _log_shr_coefficients(count: int = 7) -> list[float]:
+    """log(sinh(x) / x) = sum_n 2^(2n) B_2n x^(2n) / (2n (2n)!), n = 1..count."""
+    bernoulli = [1 / 6, -1 / 30, 1 / 42, -1 / 30, 5 / 66, -691 / 2730, 7 / 6][:count]
+    return [
+        2.0 ** (2 * n) * b / (2 * n * float(np.prod(np.arange(1, 2 * n + 1))))
+        for n, b in enumerate(bernoulli, 1)
+    ]
+
+
+_LOG_SHR = _log_shr_coefficients()
+
+
 def _log_shr(x):
-    """log(sinh(x) / x) for x > 0 (the closed forms' widths), without overflow:
-    x - log(2x) + log1p(-e^(-2x)) (an absolute error of a few eps, a relative one on the result)."""
-    return x - jnp.log(2.0 * x) + jnp.log1p(-jnp.exp(-2.0 * x))
+    """log(sinh(x) / x) for x >= 0 without overflow: x - log(2x) + log1p(-e^(-2x)) above 1/2,
+    the series below (relative error 1e-14; the closed form's few-eps absolute error would be a
+    large relative one on a small result, which expm1 of it would show)."""
+    small = x < 0.5
+    xs, xc = jnp.where(small, x, 0.0), jnp.where(small, 1.0, x)
+    series = jnp.square(xs) * _horner(_LOG_SHR, jnp.square(xs))
+    return jnp.where(small, series, xc - jnp.log(2.0 * xc) + jnp.log1p(-jnp.exp(-2.0 * xc)))
 
 
-def box_exp(mu, v):
-    """E = e^m shr(r), Var = e^(2m) (shr(2r) - shr(r)^2) = e^(2m) shr(2r) (1 - tanh(r) / r),
-    the factors summed in the exponent: e^m underflows where shr(r) overflows (m = -1e6 with
-    r = 1.7e3), and 0 * inf would be NaN."""
+def _box_exp_closed(minus_one: bool):
+    """E = e^m shr(r) (expm1: e^(m + log shr(r)) - 1 by expm1, exact for small means),
+    Var = e^(2m) (shr(2r) - shr(r)^2) = e^(2m) shr(2r) (1 - tanh(r) / r), the factors summed
+    in the exponent: e^m underflows where shr(r) overflows (m = -1e6 with r = 1.7e3), and
+    0 * inf would be NaN."""
 
     def closed(m, r):
-        mean = jnp.exp(m + _log_shr(r))
+        lead = m + _log_shr(r)
+        mean = jnp.expm1(lead) if minus_one else jnp.exp(lead)
         var = jnp.exp(2.0 * m + _log_shr(2.0 * r)) * (1.0 - jnp.tanh(r) / r)
         return mean, var
 
-    return _with_series(closed, jnp.exp, mu, SQRT3 * safe_sqrt(v), _series.BOX)
+    return closed
 
 
-def tent_exp(mu, v):
+def _tent_exp_closed(minus_one: bool):
     """E = e^m shr(w/2)^2, Var = e^(2m) (shr(w)^2 - shr(w/2)^4)
     = e^(2m) shr(w)^2 (1 - (tanh(w/2) / (w/2))^2), in the exponent as for the box."""
 
     def closed(m, w):
         half = 0.5 * w
-        mean = jnp.exp(m + 2.0 * _log_shr(half))
+        lead = m + 2.0 * _log_shr(half)
+        mean = jnp.expm1(lead) if minus_one else jnp.exp(lead)
         var = jnp.exp(2.0 * m + 2.0 * _log_shr(w)) * (1.0 - jnp.square(jnp.tanh(half) / half))
         return mean, var
 
-    return _with_series(closed, jnp.exp, mu, SQRT6 * safe_sqrt(v), _series.TENT)
+    return closed
+
+
+def box_exp(mu, v):
+    return _with_series(_box_exp_closed(False), jnp.exp, mu, SQRT3 * safe_sqrt(v), _series.BOX)
+
+
+def tent_exp(mu, v):
+    return _with_series(_tent_exp_closed(False), jnp.exp, mu, SQRT6 * safe_sqrt(v), _series.TENT)
+
+
+def box_expm1(mu, v):
+    return _with_series(_box_exp_closed(True), jnp.expm1, mu, SQRT3 * safe_sqrt(v), _series.BOX)
+
+
+def tent_expm1(mu, v):
+    return _with_series(
+        _tent_exp_closed(True), jnp.expm1, mu, SQRT6 * safe_sqrt(v), _series.TENT
+    )
 
 
 def _kernel_hyperbolic(fn, factor):
