@@ -19,6 +19,7 @@ from typing import Any, Callable
 
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
 from .._math import SQRT3, SQRT6, legendre_nodes, safe_sqrt
 from . import _series
@@ -370,20 +371,22 @@ def box_power(mu, v, n: int):
 
 
 def tent_power(mu, v, n: int):
-    """The second difference of G2 = x^(k+2) / ((k+1)(k+2)) over (mu - w, mu, mu + w) divided
-    by w^2 is 2 h_k(mu + w, mu, mu - w) / ((k+1)(k+2)), h_k the complete homogeneous sum of
-    degree k: formed by recurrence, it has no cancellation, overflows only with the moment itself
-    (not (mu + w)^(k+2) at w = 2e8 in float32) and never forms w^(k+2) (which underflows at
-    w = 2e-6). Series for w < 0.1 |mu|."""
+    """G2 = x^(k+2) / ((k+1)(k+2)) for the second difference; series for w < 0.1 |mu|. The
+    difference is formed in units of s = max(|mu|, w) and scaled by s^k: unscaled, (mu + w)^(k+2)
+    overflows (x^3 at w = 2e8 in float32: w^5) or underflows (w^8 at w = 2e-6) where the moment
+    itself does not. s^k multiplies the difference before the division by (w / s)^2, so that
+    reverse mode does not form s^k / (w / s)^4 (inf for x^50 at mu = -1e6 in float64)."""
+
+    def moment(m, w, k):
+        g = lambda x: x ** (k + 2) / ((k + 1) * (k + 2))  # noqa: E731
+        s = jnp.maximum(jnp.abs(m), w)
+        mu_s, w_s = m / s, w / s
+        diff = g(mu_s + w_s) - 2.0 * g(mu_s) + g(mu_s - w_s)
+        return (lax.integer_pow(s, k) * diff) / jnp.square(w_s)
 
     def closed(m, w):
-        a, c, b = m + w, m, m - w
-        h2 = _homogeneous_sums(a, b, 2 * n)
-        h3 = [jnp.ones_like(a)]
-        for k in range(1, 2 * n + 1):
-            h3.append(c * h3[-1] + h2[k])
-        mean = 2.0 * h3[n] / ((n + 1) * (n + 2))
-        return mean, 2.0 * h3[2 * n] / ((2 * n + 1) * (2 * n + 2)) - jnp.square(mean)
+        mean = moment(m, w, n)
+        return mean, moment(m, w, 2 * n) - jnp.square(mean)
 
     w = SQRT6 * safe_sqrt(v)
     return _with_series(closed, lambda x: x**n, mu, w, _series.TENT, scale=jnp.abs(mu))
