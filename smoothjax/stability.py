@@ -87,7 +87,8 @@ tolerances (eps the dtype's epsilon):
                  sigma 1.75, asymptotic series above)            0        0        5e-3   (sd: 1e-2)
     mc           mean within 6 sqrt(var_ref / n) + exact tol; variance: finite and >= 0 only
 
-The worst errors printed are |mean - mean_ref| / S over the well-conditioned cases (A <= 1e-3 S),
+The worst errors printed are |mean - mean_ref| / max(S, range) over the well-conditioned cases
+(A <= 1e-3 S; range: the natural scale of a bounded function, 1 for tanh, as in the tolerance),
 and the worst ratio error / tolerance over all cases (a case passes at ratio <= 1).
 """
 
@@ -1529,7 +1530,7 @@ def compare(ref: Ref, out, prec: Precision, variant: Variant, tally: Tally, fail
     tally.checked += 1
     tally.worst_ratio = max(tally.worst_ratio, ratio)
     if scale > 0 and allow <= 1e-3 * scale:
-        tally.worst_rel = max(tally.worst_rel, err_m / scale)
+        tally.worst_rel = max(tally.worst_rel, err_m / unit_scale)
     if ratio > 1.0:
         tally.tolfail += 1
         fail(f"error {ratio:.3g} x tolerance", (mean, sd), (ref.mean, sd_ref, tol_m, tol_s))
@@ -1656,7 +1657,8 @@ def format_report(report: Report, show: int = 0) -> str:
         f"variants x {len(report.by_rule)} rules; {report.seconds:.0f} s",
         "columns: cases tried | truth finite | non-finite outputs where the truth is finite | "
         "negative variances | gradients checked | non-finite gradients | errors checked | "
-        "beyond tolerance | trace errors | worst |mean error| / RMS (well-conditioned) | "
+        "beyond tolerance | trace errors | worst |mean error| / max(RMS, range) "
+        "(well-conditioned) | "
         "worst error / tolerance",
         "",
         "per rule",
