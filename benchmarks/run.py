@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+from smoothjax._files import write_json_atomic
+
 from ._budget import BUDGETS, default_scenes
 
 DEFAULT_OUT = Path("benchmarks/results")
@@ -73,13 +75,6 @@ def _log(scene: str, index: int, total: int, start: float):
     return log
 
 
-def _write_json(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=float))
-    os.replace(tmp, path)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.gpu_report:
@@ -107,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         log = _log(name, i, len(scenes), start)
         if record is None:
             record = run_scene(name, width, height, budget, out, time_budget=args.time_budget, log=log)
-            _write_json(path, record)
+            write_json_atomic(path, record)
         else:
             log("finished in an earlier run: reusing its record")
         plot_scene(record, out / "plots" / f"{name}.png")
@@ -123,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         "time_budget": args.time_budget, "seconds": time.perf_counter() - start, **_machine(),
     }
     report = write_report(out / "report.md", records, meta)
-    _write_json(out / "run.json", {"meta": meta, "scenes": [r["scene"] for r in records]})
+    write_json_atomic(out / "run.json", {"meta": meta, "scenes": [r["scene"] for r in records]})
     print(f"report: {report}")
     return 0
 

@@ -17,7 +17,6 @@ import dataclasses
 import hashlib
 import json
 import os
-import tempfile
 from typing import Any, Sequence
 
 import jax
@@ -25,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._compat import JAX_VERSION
+from ._files import write_json_atomic  # noqa: F401  (used by the search too)
 from ._errors import PolicyMismatchError
 
 FAMILIES: tuple[str, ...] = ("gaussian", "dorn", "mc", "box", "tent", "delta", "none", "quadrature")
@@ -408,21 +408,3 @@ def program_fingerprint(node_paths: Sequence[str]) -> str:
     """A short hash of a program's node list (structure and primitives, not shapes or lines)."""
     digest = hashlib.sha256("\n".join(node_paths).encode()).hexdigest()
     return digest[:16]
-
-
-def write_json_atomic(path: str | os.PathLike, data: Any) -> None:
-    """Write JSON to `path` through a temporary file in the same folder and an atomic rename."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
