@@ -90,13 +90,27 @@ def _check_sigma(value: Any, where: str) -> tuple[Any, bool]:
     return value, bool(np.all(arr == 0))
 
 
+def _strongly_typed(leaf: Any) -> Any:
+    """A Python float or weakly typed float array as a strongly typed array of its dtype: the
+    traced program (and so every node's path, which policies are keyed by) is then the same
+    whether the caller passes `t=0.0` or `t=jnp.float32(0.0)`."""
+    try:
+        weak = jax.typeof(leaf).weak_type
+    except TypeError:  # not an array-like leaf: left for JAX to reject
+        return leaf
+    if weak and jnp.issubdtype(jnp.result_type(leaf), jnp.floating):
+        return jnp.asarray(leaf, jnp.result_type(leaf))
+    return leaf
+
+
 class _Prepared:
     """The flattened call: which leaves are smoothed, with which sigma."""
 
     def __init__(self, fun, sigma, argnums, args, kwargs):
         self.argnums = _normalise_argnums(argnums, len(args))
         sig_trees = _sigma_trees(sigma, [args[i] for i in self.argnums], self.argnums)
-        self.flat, self.in_tree = jax.tree_util.tree_flatten(args)
+        flat, self.in_tree = jax.tree_util.tree_flatten(args)
+        self.flat = [_strongly_typed(leaf) for leaf in flat]
         self.sigmas: list[Any] = [None] * len(self.flat)
         # Map every leaf to its argument.
         offsets, start = [], 0
@@ -351,21 +365,29 @@ def calibrate(
         policy = smoothjax.calibrate(f, policy, xs, sigma=0.5)
         ```
     """
+    if policy.is_uniform:
+        raise ValueError("calibrate needs a per-node policy (Policy.from_genome): a uniform "
+                         "policy has no per-node correlations to fill in")
     node_list = nodes(fun, *example_args, sigma=sigma, argnums=argnums, **kwargs)
     policy.check(node_list)
     prep = _Prepared(fun, sigma, argnums, example_args, kwargs)
     closed = jax.make_jaxpr(prep.flat_fun)(*prep.flat)
-    interp = Interpreter(
-        Policy.uniform("mc", n=32),
-        key if key is not None else jax.random.PRNGKey(1),
-        num_directions=len(prep.smoothed_leaves),
+
+    def pooled_moments(key, *leaves):
+        # Compiled as one program: interpreted op by op, the sampling costs seconds per node.
+        interp = Interpreter(Policy.uniform("mc", n=32), key,
+                             num_directions=len(prep.smoothed_leaves))
+        interp.correlations = {}
+        interp.eval_jaxpr(closed, _inputs(prep, leaves, False), ())
+        return interp.correlations
+
+    correlations = jax.jit(pooled_moments)(
+        key if key is not None else jax.random.PRNGKey(1), *prep.flat
     )
-    interp.correlations = {}
-    interp.eval_jaxpr(closed, _inputs(prep, prep.flat, False), ())
     rho = np.zeros(len(node_list), np.float32)
     for node in node_list:
-        if node.path in interp.correlations:
-            cov, va, vb = (float(x) for x in interp.correlations[node.path])
+        if node.path in correlations:
+            cov, va, vb = (float(x) for x in correlations[node.path])
             if va > 0 and vb > 0:
                 rho[node.index] = float(np.clip(cov / np.sqrt(va * vb), -1.0, 1.0))
     return policy.with_rho(rho)

@@ -99,8 +99,7 @@ import dataclasses
 import math
 import sys
 import time
-from functools import lru_cache
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import jax
 import jax.numpy as jnp

@@ -15,6 +15,9 @@ import numpy as np
 from smoothjax.search import GeneticConfig, prepare, run
 
 CONFIG = GeneticConfig(population=8, generations=3, restarts=2, seed=3)
+# The search machinery (checkpoints, sharding) does not depend on which families there are:
+# leaving out tent and quadrature halves the compile time of the population program.
+FAMILIES = ("gaussian", "box", "delta", "dorn", "none", "mc")
 
 
 def shader(x):
@@ -29,7 +32,7 @@ TIME = (jnp.linspace(0.0, 6.0, 4096),)
 
 
 def make_setup(cache_dir):
-    return prepare(shader, 0.3, TRAIN, time_args=TIME, cache_dir=cache_dir,
+    return prepare(shader, 0.3, TRAIN, time_args=TIME, cache_dir=cache_dir, families=FAMILIES,
                    ground_truth_samples=256, calibration=("gaussian", "box", "msaa2", "msaa8"))
 
 

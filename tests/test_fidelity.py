@@ -30,7 +30,6 @@ must be no larger than pure sampling noise allows.
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from smoothjax.render._fidelity import ground_truth_fidelity, no_aa_fidelity, reference_dir

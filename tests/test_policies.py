@@ -48,6 +48,21 @@ def test_nodes_are_stable(scene_nodes):
     assert [n.index for n in scene_nodes] == list(range(len(scene_nodes)))
 
 
+def test_python_float_and_float32_arguments_give_the_same_nodes():
+    # A weakly typed 0.0 and a float32 0.0 trace to different jaxprs; the transform makes them
+    # strongly typed so that a policy recorded with one applies to calls with the other.
+    def shader(x, t):
+        return jnp.sin(x * 3.0 + t) * jnp.floor(x + t)
+
+    from_float = smoothjax.nodes(shader, XS, 0.0, sigma=0.5)
+    from_array = smoothjax.nodes(shader, XS, jnp.float32(0.0), sigma=0.5)
+    assert [n.path for n in from_float] == [n.path for n in from_array]
+    policy = smoothjax.Policy.random(from_float, seed=1)
+    out_float = smoothjax.smooth(shader, sigma=0.5, policy=policy)(XS, 0.0)
+    out_array = smoothjax.smooth(shader, sigma=0.5, policy=policy)(XS, jnp.float32(0.0))
+    np.testing.assert_allclose(out_float, out_array, rtol=1e-6)
+
+
 def test_json_round_trip_and_mismatch(scene_nodes, tmp_path):
     policy = smoothjax.Policy.random(scene_nodes, seed=3)
     policy = policy.with_rho(np.linspace(-0.5, 0.5, len(scene_nodes)).astype(np.float32))
@@ -89,17 +104,24 @@ def test_static_and_dynamic_agree(scene_nodes, seed):
         np.testing.assert_allclose(np.asarray(d), np.asarray(s), rtol=1e-6, atol=1e-6)
 
 
-def test_population_evaluates_with_one_compilation(scene_nodes):
+def small_shader(x, y):
+    """Few nodes: under vmap every family of every node is traced and run (select), which for
+    `scene_like` costs minutes of compilation; the search itself uses `lax.map`."""
+    return jnp.sin(x * 0.7) * jnp.floor(y * 0.1)
+
+
+def test_population_evaluates_with_one_compilation():
+    node_list = smoothjax.nodes(small_shader, XS, YS, sigma=0.5, argnums=(0, 1))
     traces = []
 
     def error(p, x, y):
         traces.append(1)
-        a, b = smoothjax.smooth(scene_like, 0.5, argnums=(0, 1), policy=p)(x, y)
-        return jnp.mean(jnp.abs(a)) + jnp.mean(b)
+        out = smoothjax.smooth(small_shader, 0.5, argnums=(0, 1), policy=p)(x, y)
+        return jnp.mean(jnp.abs(out))
 
     def population(seed):
-        genomes = np.stack([smoothjax.Policy.random(scene_nodes, seed=seed * 100 + i).genome for i in range(40)])
-        return smoothjax.Policy.from_genome(scene_nodes, genomes)
+        genomes = np.stack([smoothjax.Policy.random(node_list, seed=seed * 100 + i).genome for i in range(40)])
+        return smoothjax.Policy.from_genome(node_list, genomes)
 
     by_vmap = jax.jit(jax.vmap(error, in_axes=(0, None, None)))
     by_map = jax.jit(lambda ps, x, y: jax.lax.map(lambda p: error(p, x, y), ps))
@@ -109,19 +131,21 @@ def test_population_evaluates_with_one_compilation(scene_nodes):
     out_m = [by_map(first, XS, YS), by_map(second, XS, YS)]
     assert len(traces) == 2
     np.testing.assert_allclose(out_m[0], out_v[0], rtol=1e-5)
+    assert np.ptp(np.asarray(out_m[1])) > 0  # the individuals really differ
     # Each individual matches its own static program.
-    single = smoothjax.Policy.from_genome(scene_nodes, second.genome[7])
+    single = smoothjax.Policy.from_genome(node_list, second.genome[7])
     np.testing.assert_allclose(float(jax.jit(lambda x, y: error(single, x, y))(XS, YS)), float(out_m[1][7]), rtol=1e-5)
 
 
-def test_restricted_dynamic_policy(scene_nodes):
-    genome = smoothjax.Policy.random(scene_nodes, seed=5, families=("none", "dorn")).genome
-    policy = smoothjax.Policy.from_genome(scene_nodes, genome)
-    run = lambda p: smoothjax.smooth(scene_like, 0.5, argnums=(0, 1), policy=p)(XS, YS)  # noqa: E731
+def test_restricted_dynamic_policy():
+    node_list = smoothjax.nodes(small_shader, XS, YS, sigma=0.5, argnums=(0, 1))
+    genome = smoothjax.Policy.random(node_list, seed=5, families=("none", "dorn")).genome
+    policy = smoothjax.Policy.from_genome(node_list, genome)
+    run = lambda p: smoothjax.smooth(small_shader, 0.5, argnums=(0, 1), policy=p)(XS, YS)  # noqa: E731
     full = jax.jit(run)(policy)
     restricted = jax.jit(run)(policy.restricted(("none", "dorn")))
-    for a, b in zip(full, restricted):
-        np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6)
+    assert smoothjax.FAMILIES.index("dorn") in np.asarray(genome)[:, 0]
+    np.testing.assert_allclose(full, restricted, rtol=1e-6, atol=1e-6)
 
 
 def test_calibrated_constant_correlation():
@@ -141,3 +165,5 @@ def test_calibrated_constant_correlation():
     _, var_zero = smoothjax.smooth_moments(f, 0.2, policy=base)(1.3)
     _, var_const = smoothjax.smooth_moments(f, 0.2, policy=constant)(1.3)
     assert abs(float(var_const) - truth) < 0.1 * abs(float(var_zero) - truth)
+    with pytest.raises(ValueError, match="per-node policy"):
+        smoothjax.calibrate(f, smoothjax.Policy.uniform("gaussian"), xs, sigma=0.2)

@@ -16,7 +16,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import smoothjax
 from helpers import compiled_moments as _compiled, kernel_moments
 from rule_table import CASES, MUS
 

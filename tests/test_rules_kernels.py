@@ -14,7 +14,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import smoothjax
 from helpers import compiled_moments as _compiled, kernel_moments
 from rule_table import BY_NAME, MUS
 

@@ -7,7 +7,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from jax import lax
 
 import smoothjax
 from corpus import PROGRAMS, lighting
@@ -117,15 +116,16 @@ def test_products_of_dependent_values_need_the_correlation():
 def test_jit_vmap_grad():
     f = lambda x: lighting(x, 2.0 * x + 1.0)  # noqa: E731
     g = smoothjax.smooth(f, 0.5)
-    xs = jnp.linspace(0.0, 30.0, 17)
-    eager = jnp.stack([g(x) for x in xs])
+    xs = jnp.linspace(0.0, 30.0, 5)
+    eager = jnp.stack([g(x) for x in xs])  # op-by-op interpretation: slow, so few points
     np.testing.assert_allclose(jax.jit(jax.vmap(g))(xs), eager, rtol=2e-6, atol=1e-7)
     # Array-wise: the same function applied to the whole array at once.
     np.testing.assert_allclose(smoothjax.smooth(f, 0.5)(xs), eager, rtol=2e-6, atol=1e-7)
     with jax.enable_x64(True):
-        g64 = smoothjax.smooth(f, 0.5)
+        g64 = jax.jit(smoothjax.smooth(f, 0.5))
+        grad64 = jax.jit(jax.grad(smoothjax.smooth(f, 0.5)))
         for x in (3.3, 12.7, 21.1):
-            grad = float(jax.grad(g64)(jnp.float64(x)))
+            grad = float(grad64(jnp.float64(x)))
             h = 1e-5
             fd = (float(g64(jnp.float64(x + h))) - float(g64(jnp.float64(x - h)))) / (2 * h)
             assert np.isfinite(grad) and abs(grad - fd) <= 1e-6 * (1 + abs(fd)), (x, grad, fd)

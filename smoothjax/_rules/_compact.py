@@ -62,6 +62,8 @@ def register_compact(kernel: str) -> None:
         if p is not None and float(p).is_integer() and p >= 2:
             n = int(p)
             return guarded(power, x, n, plain=lambda y: y**n)
+        if p == -1:
+            return kf.truncated_reciprocal(x.mean, x.var, kernel)
         if p is not None and float(p).is_integer() and p < 0:
             n = int(p)
             return truncate(lambda y: y**n, x.mean, x.var, kf.distance_zero(x.mean))
@@ -80,7 +82,7 @@ def register_compact(kernel: str) -> None:
 
     @register_family("div", kernel, elementwise=True)
     def _div(node, a, b, **params):
-        return quotient(node, a, b, truncate)
+        return quotient(node, a, b, kernel)
 
     @register_family("square", kernel, elementwise=True)
     def _square(node, x, **params):

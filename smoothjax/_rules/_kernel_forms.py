@@ -137,6 +137,41 @@ def _horner(coefs, u):
     return out
 
 
+def _reciprocal_series(kernel: str, count: int) -> tuple[list[float], list[float]]:
+    """Coefficients in s = u^2 of E[1 / (1 + uT)] = sum_j m_j s^j and of
+    Var[1 / (1 + uT)] / s = sum_(k>=1) c_k s^(k-1), with m_j the kernel's even moments and
+    E[1 / (1 + uT)^2] = sum_j (2j + 1) m_j s^j. The variance's constant term cancels exactly, so
+    it is never formed as a difference of two numbers near 1."""
+    m = np.array(_even_moments(kernel, count))
+    second = (2.0 * np.arange(count + 1) + 1.0) * m
+    var = second - np.convolve(m, m)[: count + 1]
+    return m.tolist(), var[1:].tolist()
+
+
+def truncated_reciprocal(mu, v, kernel: str, lam: float = LAMBDA):
+    """1/x under the truncated box or tent (half-width min(k sigma, lam |mu|)), in closed form:
+    with u = half-width / mu (|u| <= lam = 0.5), 1/x = (1/mu) / (1 + uT) is a power series in u^2
+    that converges like 4^-j, so 13 terms (float32) or 27 (float64) are exact to rounding. It
+    replaces 8-point quadrature: the same moments, a fraction of the operations and compile time.
+    At mu = 0 (the pole) it gives 1/mu with no spread."""
+    scale = SQRT3 if kernel == "box" else SQRT6
+    half = jnp.minimum(scale * safe_sqrt(v), lam * jnp.abs(mu))
+    count = 13 if jnp.finfo(jnp.result_type(mu)).bits <= 32 else 27
+    mean_coefs, var_coefs = _RECIPROCAL_SERIES[kernel, count]
+    pole = mu == 0
+    inv = 1.0 / jnp.where(pole, 1.0, mu)
+    u = half * inv
+    s = jnp.square(u)
+    mean = jnp.where(pole, 1.0 / mu, inv * _horner(mean_coefs, s))
+    var = jnp.square(u * inv) * _horner(var_coefs, s)
+    return mean, jnp.where(pole, 0.0, var)
+
+
+_RECIPROCAL_SERIES = {
+    (kernel, count): _reciprocal_series(kernel, count) for kernel in ("box", "tent") for count in (13, 27)
+}
+
+
 def _trig_parts(x, kernel: str):
     """(C, A, B) of `_trig_series` at the kernel half-width x: the series below x = 1/2 (where
     the closed forms' B = (1 + C(2x)) / 2 - C(x)^2 loses every digit: B = O(x^4)), the closed

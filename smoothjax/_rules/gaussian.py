@@ -108,6 +108,8 @@ def power_moments(node, x, exponent: Any) -> tuple[Any, Any]:
             return x.mean, x.var
         if n >= 2:
             return guarded(cf.integer_power, x, n, plain=lambda y: y**n)
+        if n == -1:
+            return kf.truncated_reciprocal(x.mean, x.var, "box")
         f = lambda y: y**n  # noqa: E731
         return kf.truncated_box(f, x.mean, x.var, kf.distance_zero(x.mean))
     f = lambda y: jnp.power(y, exponent)  # noqa: E731
@@ -198,11 +200,11 @@ def _mul(node, a, b, **params):
     return [node.output(*product_moments(a.mean, a.var, b.mean, b.var, cov))]
 
 
-def quotient(node, a, b, truncate: Callable = kf.truncated_box) -> list:
+def quotient(node, a, b, kernel: str = "box") -> list:
     """a / b = a (1/b), 1/b from a truncated compact kernel (the box for this family); the
     correlation of a with 1/b is minus that of a with b (1/b decreases where b increases), so
     x / x comes out near 1."""
-    inv_mean, inv_var = truncate(lambda y: 1.0 / y, b.mean, b.var, kf.distance_zero(b.mean))
+    inv_mean, inv_var = kf.truncated_reciprocal(b.mean, b.var, kernel)
     if not is_random(a):
         return [node.output(a * inv_mean, jnp.square(a) * inv_var)]
     rho = -node.rho(a, b)

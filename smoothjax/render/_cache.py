@@ -13,13 +13,14 @@ import hashlib
 import io
 import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from .._files import write_bytes_atomic
 
 #: Bumped whenever the estimators change in a way that changes their output.
 ESTIMATOR_VERSION = "gt-v1"
@@ -91,40 +92,6 @@ def cache_key(name: str, width: int, height: int, t: float, samples: int, seed: 
     )
 
 
-def _umask_mode(path: str) -> None:
-    """Give a `mkstemp` file (mode 0600) the permissions an ordinary new file would get."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
-
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write `data` to `path` through a temporary file in the same folder and `os.replace`.
-
-    !!! Example
-        ```python
-        atomic_write_bytes("cache/x.npz", buf.getvalue())
-        ```
-    """
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-")
-    _umask_mode(tmp)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def save_npz_atomic(path: str | os.PathLike, **arrays: Any) -> None:
     """`np.savez` to `path`, atomically (no pickles: object arrays are refused).
 
@@ -141,7 +108,7 @@ def save_npz_atomic(path: str | os.PathLike, **arrays: Any) -> None:
         clean[k] = a
     buf = io.BytesIO()
     np.savez(buf, **clean)
-    atomic_write_bytes(path, buf.getvalue())
+    write_bytes_atomic(path, buf.getvalue())
 
 
 def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray] | None:
@@ -161,5 +128,5 @@ def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray] | None:
         return None
 
 
-__all__ = ["ESTIMATOR_VERSION", "atomic_write_bytes", "cache_key", "default_cache_dir",
+__all__ = ["ESTIMATOR_VERSION", "cache_key", "default_cache_dir",
            "fingerprint", "load_npz", "save_npz_atomic"]

@@ -9,13 +9,12 @@ missing, truncated or malformed file raises `ExrError` naming the file.
 from __future__ import annotations
 
 import os
-import tempfile
 from typing import Any, Mapping
 
 import numpy as np
 import OpenEXR
 
-from ._cache import _umask_mode
+from .._files import atomic_path
 
 
 class ExrError(OSError):
@@ -68,23 +67,13 @@ def write_exr(path: str | os.PathLike, image: Any, *, dtype: str = "float32",
         if not isinstance(value, (str, int, float)):
             raise TypeError(f"EXR header value for {key!r} must be str, int or float, got {type(value).__name__}")
         hdr[key] = value
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".exr")
-    os.close(fd)
-    _umask_mode(tmp)
     try:
-        with OpenEXR.File(hdr, channels) as f:
+        with atomic_path(path, suffix=".exr") as tmp, OpenEXR.File(hdr, channels) as f:
             f.write(tmp)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        if isinstance(exc, Exception) and not isinstance(exc, (ValueError, TypeError)):
-            raise ExrError(f"could not write EXR file {path!r}: {exc}") from exc
+    except (ValueError, TypeError):
         raise
+    except Exception as exc:
+        raise ExrError(f"could not write EXR file {path!r}: {exc}") from exc
     return path
 
 

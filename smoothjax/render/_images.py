@@ -13,7 +13,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ._cache import atomic_write_bytes
+from .._files import write_bytes_atomic
 from ._metrics import clip01, error_heatmap, l2_error
 
 
@@ -46,7 +46,7 @@ def save_png(path: str | os.PathLike, image: Any) -> str:
 
     buf = io.BytesIO()
     Image.fromarray(to_uint8(image), mode="RGB").save(buf, format="PNG")
-    atomic_write_bytes(path, buf.getvalue())
+    write_bytes_atomic(path, buf.getvalue())
     return os.fspath(path)
 
 
@@ -164,7 +164,7 @@ def image_grid(path: str | os.PathLike, panels: Sequence[Panel] | Sequence[Seque
     buf = io.BytesIO()
     ext = os.path.splitext(os.fspath(path))[1].lstrip(".").lower() or "png"
     fig.savefig(buf, format=ext, dpi=dpi)
-    atomic_write_bytes(path, buf.getvalue())
+    write_bytes_atomic(path, buf.getvalue())
     return os.fspath(path)
 
 

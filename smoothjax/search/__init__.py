@@ -7,8 +7,9 @@
 - `frontier_indices`, `pareto_ranks`, `shares`, `spearman`, `clipped_rmse`, `rmse`.
 """
 
+from .._losses import clipped_rmse, rmse
 from ._cost_model import CostModel, StaticTimer, spearman
-from ._evaluate import PopulationEvaluator, clipped_rmse, rmse, sampled_ground_truth
+from ._evaluate import PopulationEvaluator, sampled_ground_truth
 from ._genetic import GeneticConfig, initial_guesses, uniform_genome
 from ._pareto import dominates, error_at_time, frontier_indices, pareto_ranks, time_at_error
 from ._search import (

@@ -18,7 +18,7 @@ from jax.sharding import Mesh, PartitionSpec
 
 from .. import _api, _compat
 from .._policy import Policy
-from .._losses import clipped_rmse, rmse
+from .._losses import rmse
 
 Loss = Callable[[Any, Any], Any]
 

@@ -16,13 +16,12 @@ import os
 import time
 from typing import Any, Callable, Sequence
 
-import jax
 import numpy as np
 
 from .. import _api
 from .._cost import node_costs
 from .._interpreter import NodeInfo
-from .._policy import CORRELATIONS, FAMILIES, SAMPLE_COUNTS, Policy, write_json_atomic
+from .._policy import CORRELATIONS, FAMILIES, Policy, write_json_atomic
 from . import _checkpoint
 from ._cost_model import CostModel, StaticTimer
 from ._evaluate import Loss, PopulationEvaluator, rmse, sampled_ground_truth
