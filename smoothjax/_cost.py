@@ -82,6 +82,16 @@ class NodeCosts:
         per_node = self.table[idx, genome[..., 0], genome[..., 2]]
         return self.base + per_node.sum(axis=-1)
 
+    def by_family(self, genome: Any) -> np.ndarray:
+        """Priced operations of each genome's nodes summed per family: `(..., len(FAMILIES))`
+        (the policy-independent `base` is not included)."""
+        genome = np.asarray(genome)
+        idx = np.arange(genome.shape[-2])
+        per_node = self.table[idx, genome[..., 0], genome[..., 2]]
+        families = genome[..., 0]
+        return np.stack([np.where(families == f, per_node, 0.0).sum(axis=-1)
+                         for f in range(len(FAMILIES))], axis=-1)
+
     def summary(self) -> list[dict[str, Any]]:
         """One row per node: its primitive and the cost of each family (count 8 for mc)."""
         rows = []

@@ -612,22 +612,33 @@ class Node:
         return _select(table[self.gene.count], [by_order[k] for k in orders])
 
 
+def _sum_slots(x: Any) -> Any:
+    """Sum over axis 0 (at most MAX_SAMPLES slots) as a chain of slice additions: XLA:CPU's
+    reduction over a leading axis is 4x slower than the elementwise sum of its slices."""
+    if x.shape[0] > 2 * MAX_SAMPLES:
+        return jnp.sum(x, axis=0)
+    total = x[0]
+    for k in range(1, x.shape[0]):
+        total = total + x[k]
+    return total
+
+
 def masked_moments(
     values: Any, valid: Any, weights: Any = None, shift_index: int = 0
 ) -> tuple[Any, Any]:
     """Weighted mean and variance over axis 0 of the entries where `valid`, renormalising the
     weights; NaN where no entry is valid."""
     w = valid.astype(values.dtype) if weights is None else jnp.where(valid, weights, 0.0)
-    total = jnp.sum(w, axis=0)
+    total = _sum_slots(w)
     safe_total = jnp.where(total > 0, total, 1.0)
     # Moments of the deviations from one sample (`shift_index`: quadrature's central node):
     # equal samples give a variance of exactly 0, where the rounding of a plain mean (eps |x|,
     # 1e23 at 1e30 in float32) squared overflows.
     shift = jnp.where(valid[shift_index], values[shift_index], 0.0)
     dev = jnp.where(valid, values - shift, 0.0)
-    dev_mean = jnp.sum(w * dev, axis=0) / safe_total
+    dev_mean = _sum_slots(w * dev) / safe_total
     mean = shift + dev_mean
-    var = jnp.sum(w * jnp.square(jnp.where(valid, dev - dev_mean, 0.0)), axis=0) / safe_total
+    var = _sum_slots(w * jnp.square(jnp.where(valid, dev - dev_mean, 0.0))) / safe_total
     nan = jnp.asarray(jnp.nan, values.dtype)
     return jnp.where(total > 0, mean, nan), jnp.where(total > 0, var, nan)
 
@@ -666,7 +677,12 @@ def fresh_samples(seed: Any, value: Random, slots: int) -> Any:
         u = 0.5 * jax.scipy.special.erfc(-z / np.sqrt(2.0))
         draws = (u < p).astype(value.dtype)
     else:
-        draws = value.mean + value.std * z
-        draws = draws.astype(value.dtype)
+        # One slot per step of a loop: the loop's operands (the moments) are computed once. As
+        # a broadcast over the slots, XLA:CPU fuses the whole analytic chain above this node
+        # into the sample computation and recomputes it for every slot (one Monte Carlo node
+        # in a Gaussian program measured 6x to 100x slower); an optimization barrier does not
+        # stop that fusion on the CPU.
+        mean, std = value.mean, value.std
+        draws = lax.map(lambda zk: (mean + std * zk).astype(value.dtype), z)
     value.cache[cache_key] = draws
     return draws

@@ -106,11 +106,42 @@ class StaticTimer:
         return timing.median_s
 
 
+def _fit_families(costs: NodeCosts, genomes, seconds, fallback_slope: float):
+    """Least squares of seconds on [1, ops_f for every family the calibration timed], with
+    non-negative slopes (a negative slope is dropped and the rest refitted); families without
+    operations in any calibration genome get `fallback_slope`. Returns (intercept, slopes), or
+    (0, None) with fewer calibration points than unknowns."""
+    ops = costs.by_family(np.stack(genomes))
+    active = [f for f in range(ops.shape[1]) if np.any(ops[:, f] > 0)]
+    if len(genomes) < len(active) + 1:
+        return 0.0, None
+    slopes = np.full(ops.shape[1], fallback_slope)
+    y = np.asarray(seconds, float)
+    while True:
+        design = np.column_stack([np.ones(len(genomes))] + [ops[:, f] for f in active])
+        coef = np.linalg.lstsq(design, y, rcond=None)[0]
+        negative = [f for f, c in zip(active, coef[1:]) if c < 0]
+        if not negative:
+            break
+        for f in negative:
+            slopes[f] = 0.0
+        active = [f for f in active if f not in negative]
+    slopes[active] = coef[1:]
+    return float(coef[0]), slopes
+
+
 @dataclasses.dataclass
 class CostModel:
-    """seconds(genome) = intercept + slope * priced_operations(genome), fitted to real timings.
+    """seconds(genome) = intercept + sum over families f of slope_f * ops_f(genome), fitted to
+    real timings; ops_f are the priced operations of the genome's nodes in family f.
+
+    One slope per family corrects the operation prices family by family (a Monte Carlo sample
+    and an erfc are not priced right relative to each other by any fixed table); a family the
+    calibration did not time gets the slope of one line through all calibration points.
 
     - `costs`: the per-node, per-family operation table.
+    - `intercept`, `slope`: the line through all calibration points (seconds against priced
+      operations); `family_slopes`: the per-family slopes (None: `slope` for every family).
     - `plain_seconds`: the no-antialiasing program's measured time (times are reported relative
       to it).
     - `fit_genomes`, `fit_seconds`: the calibration measurements.
@@ -122,10 +153,14 @@ class CostModel:
     plain_seconds: float
     fit_genomes: list = dataclasses.field(default_factory=list)
     fit_seconds: list = dataclasses.field(default_factory=list)
+    family_slopes: np.ndarray | None = None
+    family_intercept: float = 0.0
 
     def seconds(self, genomes: Any) -> np.ndarray:
-        ops = self.costs.of(genomes)
-        return np.maximum(self.intercept + self.slope * ops, 1e-6)
+        if self.family_slopes is None:
+            return np.maximum(self.intercept + self.slope * self.costs.of(genomes), 1e-6)
+        ops = self.costs.by_family(genomes)
+        return np.maximum(self.family_intercept + ops @ self.family_slopes, 1e-6)
 
     def relative(self, genomes: Any) -> np.ndarray:
         return self.seconds(genomes) / self.plain_seconds
@@ -139,7 +174,9 @@ class CostModel:
         slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
-        return cls(costs, float(intercept), float(slope), plain, list(genomes), seconds)
+        family_intercept, family_slopes = _fit_families(costs, genomes, seconds, slope)
+        return cls(costs, float(intercept), float(slope), plain, list(genomes), seconds,
+                   family_slopes, family_intercept)
 
     def validate(self, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> dict[str, Any]:
         """Real timings of `genomes` against the predictions: Spearman's rank correlation and
