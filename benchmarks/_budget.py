@@ -62,7 +62,8 @@ BUDGETS = {
         GeneticConfig(population=12, generations=3, restarts=1),
         training_points=2000, validate=10, adjust=2, adjust_steps=60, denoise=1,
         denoise_hs=(10.0,),
-        calibration=("gaussian", "box", "delta", "none", "dorn", "msaa2", "msaa8", "msaa32"),
+        calibration=("gaussian", "box", "tent", "delta", "none", "dorn", "quadrature", "msaa2",
+                     "msaa8", "msaa32"),
     ),
     "paper": Budget(
         "paper", GeneticConfig(population=40, generations=20, restarts=3),

@@ -613,14 +613,10 @@ class Node:
 
 
 def _sum_slots(x: Any) -> Any:
-    """Sum over axis 0 (at most MAX_SAMPLES slots) as a chain of slice additions: XLA:CPU's
-    reduction over a leading axis is 4x slower than the elementwise sum of its slices."""
-    if x.shape[0] > 2 * MAX_SAMPLES:
-        return jnp.sum(x, axis=0)
-    total = x[0]
-    for k in range(1, x.shape[0]):
-        total = total + x[k]
-    return total
+    """Sum over axis 0 as a loop over the slots: XLA:CPU's reduction over a leading axis is 4x
+    slower than adding the slices, and the loop keeps the sum from being fused (and recomputed)
+    into every use of the moments downstream."""
+    return lax.fori_loop(1, x.shape[0], lambda k, total: total + x[k], x[0])
 
 
 def masked_moments(
@@ -658,6 +654,18 @@ class _DerivedDraws:
         return self.cache[slots]
 
 
+def per_slot(fn: Callable, *slots: Any) -> Any:
+    """`fn` applied to each slot (leading-axis entry) of `slots`, stacked: Monte Carlo draws or
+    quadrature points from per-element moments.
+
+    A loop, not a broadcast: the loop's operands (the moments) are computed once. Written as a
+    broadcast over the slots, XLA:CPU fuses the whole analytic chain above the node into the
+    per-slot computation and recomputes it for every slot (one Monte Carlo node in a Gaussian
+    program measured 10x to 100x slower); an optimization barrier does not stop that fusion on
+    the CPU."""
+    return lax.map(lambda zs: fn(*zs), slots)
+
+
 def fresh_samples(seed: Any, value: Random, slots: int) -> Any:
     """`slots` independent draws from a random value's fitted distribution: a Gaussian for a real
     value, a Bernoulli for a boolean (counter-based, `_random`); the first n draws do not depend on
@@ -677,12 +685,7 @@ def fresh_samples(seed: Any, value: Random, slots: int) -> Any:
         u = 0.5 * jax.scipy.special.erfc(-z / np.sqrt(2.0))
         draws = (u < p).astype(value.dtype)
     else:
-        # One slot per step of a loop: the loop's operands (the moments) are computed once. As
-        # a broadcast over the slots, XLA:CPU fuses the whole analytic chain above this node
-        # into the sample computation and recomputes it for every slot (one Monte Carlo node
-        # in a Gaussian program measured 6x to 100x slower); an optimization barrier does not
-        # stop that fusion on the CPU.
         mean, std = value.mean, value.std
-        draws = lax.map(lambda zk: (mean + std * zk).astype(value.dtype), z)
+        draws = per_slot(lambda zk: (mean + std * zk).astype(value.dtype), z)
     value.cache[cache_key] = draws
     return draws

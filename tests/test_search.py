@@ -195,3 +195,37 @@ def test_cost_model_ranks_real_timings(setup, reference):
     assert all(s > 0 for s in check["measured_s"])
     # The fitted line is increasing in priced operations.
     assert setup.cost_model.slope > 0
+
+
+def test_cost_model_fits_one_slope_per_family():
+    """Timings that are linear in each family's operations with different slopes (as when the
+    operation prices are off for one family) are fitted exactly, mixtures included; a family the
+    calibration never timed gets the slope of the line through all points."""
+    from smoothjax._cost import NodeCosts
+    from smoothjax.search import CostModel
+
+    fams = smoothjax.FAMILIES
+    g, mc, box = fams.index("gaussian"), fams.index("mc"), fams.index("box")
+    table = np.ones((3, len(fams), len(smoothjax.SAMPLE_COUNTS)))
+    table[:, g, :] = [[10.0], [20.0], [30.0]]
+    table[:, mc, :] = np.array([1.0, 2.0, 4.0, 8.0, 16.0]) * 5.0
+    costs = NodeCosts(table, 3.0, ())
+    slopes = {g: 2e-3, mc: 5e-4}
+
+    class Timer:
+        def plain_seconds(self):
+            return 0.01
+
+        def seconds(self, genome):
+            fam, count = genome[:, 0], genome[:, 2]
+            ops = table[np.arange(3), fam, count]
+            return 0.01 + sum(slopes.get(int(f), 1e-3) * o for f, o in zip(fam, ops))
+
+    def genome(families, counts):
+        return np.array([[f, 0, c] for f, c in zip(families, counts)], np.int32)
+
+    calibration = [genome([g] * 3, [0] * 3), genome([mc] * 3, [1] * 3), genome([mc] * 3, [4] * 3)]
+    model = CostModel.calibrate(costs, Timer(), calibration)
+    mixed = genome([g, mc, mc], [0, 2, 3])
+    assert model.seconds(mixed[None])[0] == pytest.approx(Timer().seconds(mixed), rel=1e-9)
+    assert model.family_slopes[box] == pytest.approx(model.slope)

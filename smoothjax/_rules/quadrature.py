@@ -10,7 +10,7 @@ import numpy as np
 
 from .._math import hermite_nodes, safe_sqrt
 from .._policy import QUADRATURE_ORDERS
-from .._interpreter import masked_moments
+from .._interpreter import masked_moments, per_slot
 from .._registry import register_generic_family
 from .._values import is_random
 from ._points import evaluate_points
@@ -30,17 +30,15 @@ def _moments(node, invals, k):
     weights = jnp.asarray(weights, fdt)
     args = [None] * len(invals)
     first = invals[real[0]]
-    if len(real) == 1:
-        zs = jnp.asarray(points[0][:, 0], fdt)
-        args[real[0]] = first.mean + first.std * _expand(zs, first.mean)
-    else:
+    z1 = jnp.asarray(points[0][:, 0], fdt)
+    m1, s1 = first.mean, first.std
+    args[real[0]] = per_slot(lambda zk: m1 + s1 * zk, z1)
+    if len(real) == 2:
         second = invals[real[1]]
         rho = jnp.asarray(node.rho(first, second), fdt)
-        z1 = jnp.asarray(points[0][:, 0], fdt)
         z2 = jnp.asarray(points[1][:, 0], fdt)
-        args[real[0]] = first.mean + first.std * _expand(z1, first.mean)
-        mixed = _expand(z1, second.mean) * rho + _expand(z2, second.mean) * safe_sqrt(1.0 - rho**2)
-        args[real[1]] = second.mean + second.std * mixed
+        m2, s2, c = second.mean, second.std, safe_sqrt(1.0 - rho**2)
+        args[real[1]] = per_slot(lambda ak, bk: m2 + s2 * (ak * rho + bk * c), z1, z2)
     outs, valid = evaluate_points(node, invals, args)
     values = outs[0].astype(fdt)
     wr = jnp.broadcast_to(weights.reshape((-1,) + (1,) * (values.ndim - 1)), values.shape)
@@ -49,10 +47,6 @@ def _moments(node, invals, k):
     # Deviations from the central node (z = 0): the extreme nodes' values can be further apart
     # than the dtype's range (a product at 1e30 * 1.7e8 in float32) where each is representable.
     return masked_moments(values, keep, wr, shift_index=values.shape[0] // 2)
-
-
-def _expand(z, like):
-    return z.reshape((-1,) + (1,) * jnp.ndim(like))
 
 
 def quadrature_rule(node, *invals, **params):

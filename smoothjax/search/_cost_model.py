@@ -10,9 +10,11 @@ timings is what `validate` reports. Every point of a final frontier is timed for
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import os
+import pathlib
 from typing import Any, Callable, Sequence
 
 import jax
@@ -39,6 +41,17 @@ def spearman(a: Sequence[float], b: Sequence[float]) -> float:
     ra, rb = ra - ra.mean(), rb - rb.mean()
     den = np.sqrt((ra * ra).sum() * (rb * rb).sum())
     return float((ra * rb).sum() / den) if den > 0 else 0.0
+
+
+@functools.lru_cache(maxsize=1)
+def _source_fingerprint() -> str:
+    """A hash of smoothjax's own source: a cached timing is only valid for the code that was
+    timed (a change to any rule changes the compiled programs)."""
+    root = pathlib.Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode() + path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 class StaticTimer:
@@ -72,7 +85,8 @@ class StaticTimer:
             with open(self.cache_path) as f:
                 self.cache = json.load(f)
         dev = jax.devices()[0]
-        self.context = f"{_api.fingerprint(self.nodes)}|{dev.platform}:{dev.device_kind}|{jax.__version__}"
+        self.context = (f"{_api.fingerprint(self.nodes)}|{dev.platform}:{dev.device_kind}|"
+                        f"{jax.__version__}|{_source_fingerprint()}")
         self.measured = 0
 
     def _jitted(self, program: Callable) -> Callable[[], Any]:
