@@ -48,7 +48,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.add_argument("--time-budget", type=float, default=20.0,
                    help="the shown variant of ours: lowest error within this time relative to no AA")
-    p.add_argument("--fresh", action="store_true", help="recompute scenes already finished")
+    p.add_argument("--fresh", action="store_true", help="recompute scenes already finished, searches included")
     p.add_argument("--gpu-report", action="store_true",
                    help="1920 x 1080 frame times of no AA, MSAA 8 and 32 and frontier variants")
     return p
@@ -98,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     for i, name in enumerate(scenes, 1):
         path = out / "scenes" / f"{name}.json"
         record = None if args.fresh else load_record(path, budget, width, height)
+        if args.fresh:  # from scratch: no search resumes from an earlier run's checkpoint
+            for stale in (out / "cache").glob(f"{name}-{width}x{height}-*.npz"):
+                stale.unlink()
         log = _log(name, i, len(scenes), start)
         if record is None:
             record = run_scene(name, width, height, budget, out, time_budget=args.time_budget, log=log)
