@@ -195,6 +195,10 @@ def test_cost_model_ranks_real_timings(setup, reference):
     assert all(s > 0 for s in check["measured_s"])
     # The fitted line is increasing in priced operations.
     assert setup.cost_model.slope > 0
+    # Measured times are cached: asking again measures nothing and gives the same numbers.
+    before = setup.timer.measured
+    again = [setup.timer.seconds(reference.genomes[i]) for i in picks]
+    assert setup.timer.measured == before and again == check["measured_s"]
 
 
 def test_cost_model_fits_one_slope_per_family():
@@ -229,3 +233,14 @@ def test_cost_model_fits_one_slope_per_family():
     mixed = genome([g, mc, mc], [0, 2, 3])
     assert model.seconds(mixed[None])[0] == pytest.approx(Timer().seconds(mixed), rel=1e-9)
     assert model.family_slopes[box] == pytest.approx(model.slope)
+
+
+def test_retimed_frontier_is_all_measured(setup):
+    """With retiming, every point of the final frontier has a real time (the model is refitted
+    to the measured times between rounds) and the validation reports its genomes."""
+    config = GeneticConfig(population=8, generations=2, restarts=1, seed=11)
+    result = run(setup, config, progress=False, retime=True, validate=3)
+    assert result.frontier and all(p.measured for p in result.frontier)
+    assert len(result.validation["genomes"]) == 3
+    for p in result.frontier:
+        assert p.seconds == setup.timer.seconds(p.policy.genome)

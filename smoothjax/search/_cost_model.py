@@ -183,14 +183,26 @@ class CostModel:
     def calibrate(cls, costs: NodeCosts, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> "CostModel":
         """Time `genomes` for real and fit the line (least squares, slope kept positive)."""
         plain = timer.plain_seconds()
-        seconds = [timer.seconds(g) for g in genomes]
+        return cls.fit(costs, plain, genomes, [timer.seconds(g) for g in genomes])
+
+    @classmethod
+    def fit(cls, costs: NodeCosts, plain_seconds: float, genomes: Sequence[np.ndarray],
+            seconds: Sequence[float]) -> "CostModel":
+        """The model fitted to measured `seconds` of `genomes` (no timing)."""
+        seconds = [float(x) for x in seconds]
         ops = costs.of(np.stack(genomes))
         slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
         family_intercept, family_slopes = _fit_families(costs, genomes, seconds, slope)
-        return cls(costs, float(intercept), float(slope), plain, list(genomes), seconds,
+        return cls(costs, float(intercept), float(slope), plain_seconds, list(genomes), seconds,
                    family_slopes, family_intercept)
+
+    def refit(self, genomes: Sequence[np.ndarray], seconds: Sequence[float]) -> "CostModel":
+        """The model fitted to its calibration plus more measured genomes (for example the
+        frontier's, as they are timed)."""
+        return self.fit(self.costs, self.plain_seconds, list(self.fit_genomes) + list(genomes),
+                        list(self.fit_seconds) + list(seconds))
 
     def validate(self, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> dict[str, Any]:
         """Real timings of `genomes` against the predictions: Spearman's rank correlation and
@@ -203,4 +215,5 @@ class CostModel:
             "median_relative_error": float(np.median(np.abs(predicted - measured) / measured)),
             "measured_s": measured.tolist(),
             "predicted_s": predicted.tolist(),
+            "genomes": [np.asarray(g).tolist() for g in genomes],
         }

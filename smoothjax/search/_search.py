@@ -292,11 +292,11 @@ def run(
     genomes = np.stack(state["genomes"])
     errors = np.asarray(state["errors"])
     labels = state["labels"]
-    frontier = _final_frontier(setup, genomes, errors, labels, retime)
     validation = None
-    if validate:
+    if validate:  # the model that guided the search, against real timings
         picks = np.random.default_rng(config.seed + 1000).choice(len(genomes), size=min(validate, len(genomes)), replace=False)
         validation = model.validate(setup.timer, [genomes[i] for i in picks])
+    frontier = _final_frontier(setup, genomes, errors, labels, retime, validation)
     return SearchResult(
         frontier=frontier,
         genomes=genomes,
@@ -321,9 +321,13 @@ def _labels(population, ops: Operators, restart: int, generation: int) -> list[s
     return [guesses.get(genome_key(p), f"r{restart}g{generation}") for p in population]
 
 
-def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool) -> list[FrontierPoint]:
+def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
+                    validation: dict | None = None) -> list[FrontierPoint]:
     """The frontier over every individual, with its times measured for real: re-time the
-    frontier's members until every member of the recomputed frontier is measured."""
+    frontier's members until every member of the recomputed frontier is measured. After each
+    round the cost model is refitted to every time measured so far (calibration, validation
+    and frontier), so that the unmeasured candidates' predicted times improve and the loop ends
+    in a few rounds."""
     unique: dict[bytes, int] = {}
     for i, g in enumerate(genomes):
         unique.setdefault(genome_key(g), i)
@@ -331,6 +335,8 @@ def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool) -> list
     model = setup.cost_model
     seconds = model.seconds(genomes[index])
     measured = np.zeros(len(index), bool)
+    timed_genomes = [np.asarray(g) for g in validation["genomes"]] if validation else []
+    timed_seconds = list(validation["measured_s"]) if validation else []
     for _ in range(10 if retime else 0):
         front = frontier_indices(seconds, errors[index])
         todo = [i for i in front if not measured[i]]
@@ -339,6 +345,10 @@ def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool) -> list
         for i in todo:
             seconds[i] = setup.timer.seconds(genomes[index[i]])
             measured[i] = True
+            timed_genomes.append(genomes[index[i]])
+            timed_seconds.append(seconds[i])
+        model = model.refit(timed_genomes, timed_seconds)
+        seconds[~measured] = model.seconds(genomes[index[~measured]])
     front = frontier_indices(seconds, errors[index])
     points = []
     for i in front:
