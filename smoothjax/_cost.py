@@ -75,21 +75,19 @@ class NodeCosts:
     base: float
     nodes: tuple
 
+    def _per_node(self, genome: np.ndarray) -> np.ndarray:
+        return self.table[np.arange(genome.shape[-2]), genome[..., 0], genome[..., 2]]
+
     def of(self, genome: Any) -> np.ndarray:
         """Total priced operations of each genome in a `(..., num_nodes, 3)` array."""
-        genome = np.asarray(genome)
-        idx = np.arange(genome.shape[-2])
-        per_node = self.table[idx, genome[..., 0], genome[..., 2]]
-        return self.base + per_node.sum(axis=-1)
+        return self.base + self._per_node(np.asarray(genome)).sum(axis=-1)
 
     def by_family(self, genome: Any) -> np.ndarray:
         """Priced operations of each genome's nodes summed per family: `(..., len(FAMILIES))`
         (the policy-independent `base` is not included)."""
         genome = np.asarray(genome)
-        idx = np.arange(genome.shape[-2])
-        per_node = self.table[idx, genome[..., 0], genome[..., 2]]
-        families = genome[..., 0]
-        return np.stack([np.where(families == f, per_node, 0.0).sum(axis=-1)
+        per_node = self._per_node(genome)
+        return np.stack([np.where(genome[..., 0] == f, per_node, 0.0).sum(axis=-1)
                          for f in range(len(FAMILIES))], axis=-1)
 
     def summary(self) -> list[dict[str, Any]]:

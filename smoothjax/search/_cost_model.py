@@ -181,14 +181,15 @@ class CostModel:
 
     @classmethod
     def calibrate(cls, costs: NodeCosts, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> "CostModel":
-        """Time `genomes` for real and fit the line (least squares, slope kept positive)."""
+        """Time `genomes` for real and `fit` the model to those times."""
         plain = timer.plain_seconds()
         return cls.fit(costs, plain, genomes, [timer.seconds(g) for g in genomes])
 
     @classmethod
     def fit(cls, costs: NodeCosts, plain_seconds: float, genomes: Sequence[np.ndarray],
             seconds: Sequence[float]) -> "CostModel":
-        """The model fitted to measured `seconds` of `genomes` (no timing)."""
+        """The model fitted to measured `seconds` of `genomes` (no timing): the global line
+        (least squares, slope kept positive) and the per-family slopes."""
         seconds = [float(x) for x in seconds]
         ops = costs.of(np.stack(genomes))
         slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)

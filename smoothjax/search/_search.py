@@ -337,6 +337,12 @@ def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
     measured = np.zeros(len(index), bool)
     timed_genomes = [np.asarray(g) for g in validation["genomes"]] if validation else []
     timed_seconds = list(validation["measured_s"]) if validation else []
+    # Candidates the validation already timed start with their real times.
+    position = {genome_key(genomes[j]): i for i, j in enumerate(index)}
+    for g, sec in zip(timed_genomes, timed_seconds):
+        i = position.get(genome_key(g))
+        if i is not None:
+            seconds[i], measured[i] = sec, True
     for _ in range(10 if retime else 0):
         front = frontier_indices(seconds, errors[index])
         todo = [i for i in front if not measured[i]]
