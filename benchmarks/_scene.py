@@ -79,6 +79,9 @@ class SceneBench:
         self.fn = self.scene.fn
         self.plain_call = self.frame(self.fn)
         self.images: dict[str, np.ndarray] = {}
+        # One measurement per program: the same policy on two frontiers (the uniform "none" of
+        # ours and of Dorn-only, an MSAA guess on ours) must not be told apart by timing noise.
+        self._by_policy: dict[str, tuple[np.ndarray, float, float]] = {}
 
     def frame(self, fn: Callable, samples: int = 1) -> Callable[[], Any]:
         w, h = self.width, self.height
@@ -96,7 +99,13 @@ class SceneBench:
     def variant(self, method: str, label: str, call: Callable[[], Any], gt: np.ndarray,
                 policy: smoothjax.Policy | None = None, training_error: float | None = None,
                 note: str = "") -> Variant:
-        image, ratio, ms = self.timed(call, label)
+        key = None if policy is None else json.dumps(policy.to_json(), sort_keys=True)
+        measured = self._by_policy.get(key) if key is not None else None
+        if measured is None:
+            measured = self.timed(call, label)
+            if key is not None:
+                self._by_policy[key] = measured
+        image, ratio, ms = measured
         self.images[f"{method}:{label}"] = image
         return Variant(method, label, ratio, ms, l2_error(image, gt), training_error,
                        policy.to_json() if policy is not None else None, note)
@@ -196,8 +205,8 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
     # MSAA is the whole program at n jittered positions per pixel, vectorised over the samples:
     # the transform's uniform Monte Carlo policy, so that MSAA and ours run equally optimised
     # code (the renderer's sample loop is up to 4x slower on XLA:CPU).
-    msaa = [bench.variant("msaa", f"msaa{n}", bench.frame(bench.smoothed(smoothjax.Policy.preset(f"msaa{n}"))),
-                          gt) for n in MSAA_COUNTS]
+    msaa = [bench.variant("msaa", f"msaa{n}", bench.frame(bench.smoothed(p)), gt, p)
+            for n in MSAA_COUNTS for p in [smoothjax.Policy.preset(f"msaa{n}")]]
 
     log("search: preparing (nodes, correlations, evaluator, cost model)")
     setup = _search_setup(bench, ts, cache)
