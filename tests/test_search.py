@@ -1,6 +1,7 @@
 """The genetic search: operators, Pareto tools, determinism, resumption after kill -9, sharding
 over simulated devices, the cost model."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -24,7 +25,7 @@ from smoothjax.search import (
     shares,
     spearman,
 )
-from smoothjax.search._genetic import Operators, initial_population, next_generation
+from smoothjax.search._genetic import Operators, genome_key, initial_population, next_generation
 
 sys.path.insert(0, str(Path(__file__).parent))
 import search_job  # noqa: E402
@@ -117,6 +118,22 @@ def test_search_is_deterministic(setup, reference):
     again = run(setup, search_job.CONFIG, progress=False, retime=False)
     np.testing.assert_array_equal(again.genomes, reference.genomes)
     np.testing.assert_array_equal(again.errors, reference.errors)
+
+
+def test_each_distinct_genome_is_evaluated_once(setup, reference):
+    """Elites and repeated genomes take their known errors: the evaluator sees every distinct
+    genome exactly once, and the errors are those of evaluating every individual."""
+    seen = []
+
+    def counting(genomes):
+        seen.extend(genome_key(g) for g in genomes)
+        return setup.evaluator(genomes)
+
+    again = run(dataclasses.replace(setup, evaluator=counting), search_job.CONFIG,
+                progress=False, retime=False)
+    distinct = {genome_key(g) for g in reference.genomes}
+    assert len(seen) == len(set(seen)) == len(distinct) < len(reference.genomes)
+    np.testing.assert_array_equal(again.errors, setup.evaluator(again.genomes))
 
 
 def test_interrupted_search_resumes_to_the_same_frontier(setup, reference, tmp_path):

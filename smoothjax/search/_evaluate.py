@@ -38,6 +38,9 @@ class PopulationEvaluator:
     - `key`: PRNG key for Monte Carlo nodes (the same for every individual: common random
       numbers make the comparison fair).
     - `devices`: the devices to shard the population over (default all).
+    - `chunk`: individuals per compiled call (rounded up to a multiple of the devices): any
+      number of genomes is evaluated in chunks of this fixed shape, so one compilation serves
+      populations of every size (a search evaluates only the genomes it has not seen).
     """
 
     def __init__(
@@ -54,8 +57,10 @@ class PopulationEvaluator:
         loss: Loss = rmse,
         key: Any = None,
         devices: Sequence[Any] | None = None,
+        chunk: int = 10,
     ):
         self.devices = list(devices) if devices is not None else jax.devices()
+        self.chunk = -(-max(int(chunk), 1) // len(self.devices)) * len(self.devices)
         self.mesh = Mesh(np.asarray(self.devices), ("pop",))
         self.paths = tuple(n.path for n in nodes)
         self.num_nodes = len(nodes)
@@ -89,13 +94,13 @@ class PopulationEvaluator:
     def __call__(self, genomes: np.ndarray) -> np.ndarray:
         genomes = np.asarray(genomes, np.int32)
         count = genomes.shape[0]
-        shards = len(self.devices)
-        padded = -(-count // shards) * shards
-        if padded != count:  # repeat the last individual to fill every device
+        padded = -(-count // self.chunk) * self.chunk
+        if padded != count:  # repeat the last individual to fill the last chunk
             genomes = np.concatenate([genomes, np.repeat(genomes[-1:], padded - count, 0)])
-        errors = self._fn(jnp.asarray(genomes), self.rho, self.train_args, self.target)
+        errors = [self._fn(jnp.asarray(part), self.rho, self.train_args, self.target)
+                  for part in np.split(genomes, padded // self.chunk)]
         self.calls += 1
-        return np.asarray(errors, np.float64)[:count]
+        return np.concatenate([np.asarray(e, np.float64) for e in errors])[:count]
 
 
 def sampled_ground_truth(

@@ -257,12 +257,15 @@ def run(
     total = config.restarts * config.generations
     bar = Progress(total, label="search", enabled=progress)
     evaluations = 0
+    # Every error known so far: elites and repeated genomes are looked up, not re-evaluated
+    # (an individual's error is a deterministic function of its genome).
+    known = dict(zip(map(genome_key, state["genomes"]), state["errors"]))
     while state["restart"] < config.restarts:
         rng = state["rng"]
         if state["population"] is None:
             state["population"] = initial_population(ops, rng, state["seen"])
         population = state["population"]
-        errors = setup.errors(population)
+        errors = _errors(setup, population, known)
         evaluations += 1
         times = model.relative(np.stack(population))
         r, g = state["restart"], state["generation"]
@@ -310,6 +313,15 @@ def run(
         config=config,
         plain_seconds=model.plain_seconds,
     )
+
+
+def _errors(setup: Setup, population: list[np.ndarray], known: dict) -> np.ndarray:
+    """Training errors of a population, evaluating only the genomes not in `known` (updated)."""
+    keys = [genome_key(g) for g in population]
+    new = {k: g for k, g in zip(keys, population) if k not in known}
+    if new:
+        known.update(zip(new, setup.errors(list(new.values())).tolist()))
+    return np.asarray([known[k] for k in keys], np.float64)
 
 
 class SearchInterrupted(RuntimeError):
