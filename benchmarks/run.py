@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import gc
 import os
 import platform
 import shlex
@@ -80,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         from ._gpu import gpu_report
 
         return gpu_report(args.out, args.scenes, *(args.size or (1920, 1080)))
+    import jax
     from smoothjax.scenes import list_scenes
 
     from ._report import plot_scene, write_report
@@ -109,6 +111,11 @@ def main(argv: list[str] | None = None) -> int:
             log("finished in an earlier run: reusing its record")
         plot_scene(record, out / "plots" / f"{name}.png")
         records.append(record)
+        # Each scene compiles a few hundred programs; kept alive across 21 scenes they exhaust
+        # the memory LLVM maps code into ("LLVM compilation error: Cannot allocate memory"
+        # in the third scene of a paper-budget run).
+        jax.clear_caches()
+        gc.collect()
         c = record["comparison"]
         log(f"done: ours {record['chosen']['ours']['error']:.4f} at "
             f"{record['chosen']['ours']['relative_time']:.1f}x; ours/MSAA error "
