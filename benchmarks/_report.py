@@ -70,8 +70,16 @@ def scene_row(r: dict[str, Any]) -> str:
         f"{c['ours_over_msaa_error']:.2f} ({c['best_ours_over_msaa_error']:.2f}) | "
         f"{_flag(c['msaa_time_over_ours'], c['msaa_time_extrapolated'])} | "
         f"{'yes' if c['dominates_dorn'] else ('within 10%' if c['dominates_dorn_within_10pct_time'] else 'no')} | "
-        f"{r['search']['prepare_s'] + r['search']['ours_s']:.0f} s | {spear} |"
+        f"{_search_time(r)} | {spear} |"
     )
+
+
+def _search_time(r: dict[str, Any]) -> str:
+    """Preparation + our search, or 'resumed' where the search went on from a checkpoint of an
+    earlier process (its time is not measured end to end)."""
+    if r["search"].get("resumed"):
+        return "resumed"
+    return f"{r['search']['prepare_s'] + r['search']['ours_s']:.0f} s"
 
 
 def _summary(records: list[dict[str, Any]]) -> list[str]:
@@ -82,6 +90,8 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
     half = sum(x <= 0.5 for x in ratios)
     ten = sum(x >= 10 for x in times)
     dom = sum(r["comparison"]["dominates_dorn"] for r in records)
+    timed = [r for r in records if not r["search"].get("resumed")]
+    quick = sum(r["search"]["prepare_s"] + r["search"]["ours_s"] <= 600 for r in timed)
     return [
         f"| **summary ({n} scenes)** | | | | | | geo-mean {_geomean(ratios):.2f} ({_geomean(best):.2f}) "
         f"| geo-mean {_geomean(times):.1f}x | {dom}/{n} | | |",
@@ -89,7 +99,8 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
         "Targets (reported, not asserted): our error at most half of MSAA's at equal time on every "
         f"scene: **{half}/{n}** scenes (shown variant); MSAA needing at least 10x our time for our "
         f"error on two thirds of the scenes: **{ten}/{n}**; our frontier dominating Dorn-only's "
-        f"everywhere: **{dom}/{n}**.",
+        f"everywhere: **{dom}/{n}**; search (preparation + ours, validation and frontier timing "
+        f"included) within 10 minutes: **{quick}/{len(timed)}** scenes timed end to end.",
     ]
 
 
@@ -170,7 +181,7 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "Dorn et al., its lowest error. 'ours / MSAA' is our error over MSAA's interpolated at our "
         "time (in brackets: the best such ratio over our frontier); 'MSAA time / ours' is the "
         "time MSAA needs for our error over our time ('>' where it is extrapolated past 32 "
-        "samples with error ~ 1/sqrt(time)). Search time: preparation + our search.",
+        "samples with error ~ 1/sqrt(time)). Search time: preparation + our search ('resumed': the search went on from an earlier process's checkpoint, so its time was not measured end to end).",
         "",
         "| scene | nodes | no AA L2 | ours (time, L2) | Dorn (time, L2) | MSAA (n, time, L2) | "
         "ours / MSAA error | MSAA time / ours | dominates Dorn | search | cost-model Spearman |",

@@ -216,7 +216,10 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
         this = setup if method == "ours" else setup.with_families(families)
         log(f"search: {method} ({config.population} x {config.generations} x {config.restarts})")
         t0 = time.perf_counter()
-        result = run(this, config, checkpoint=cache / f"{name}-{width}x{height}-{method}.npz",
+        checkpoint = cache / f"{name}-{width}x{height}-{method}.npz"
+        if method == "ours":
+            resumed = checkpoint.exists()
+        result = run(this, config, checkpoint=checkpoint,
                      validate=budget.validate if method == "ours" else 0)
         searches[method] = (result, time.perf_counter() - t0)
 
@@ -262,7 +265,7 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
         },
         "search": {
             "prepare_s": setup.prepare_s, "ours_s": searches["ours"][1],
-            "dorn_s": searches["dorn"][1], "evaluations": result.evaluations,
+            "dorn_s": searches["dorn"][1], "resumed": resumed, "evaluations": result.evaluations,
             "individuals": int(len(result.errors)), "shares": result.shares,
             "cost_model": result.validation and {
                 k: result.validation[k] for k in ("count", "spearman", "median_relative_error")},
