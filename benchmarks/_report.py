@@ -163,6 +163,11 @@ def _improvement_lines(records: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _reused(meta: dict[str, Any]) -> str:
+    names = meta.get("reused") or []
+    return f" (records of {', '.join(names)} reused from earlier runs)" if names else ""
+
+
 def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]) -> Path:
     """The markdown report of a run (written atomically)."""
     lines = [
@@ -170,7 +175,7 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "",
         f"Command: `{meta['command']}`  ",
         f"Date: {meta['date']}; budget `{meta['budget']}`; frame {meta['width']} x {meta['height']}; "
-        f"run time {meta['seconds'] / 60:.1f} min.  ",
+        f"run time {meta['seconds'] / 60:.1f} min{_reused(meta)}.  ",
         f"Machine: {meta['machine']}; device {meta['device']}; JAX {meta['jax_version']}; "
         f"XLA flags `{meta['xla_flags'] or '(none)'}`; Python {meta['python']}.",
         "",

@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     width, height = args.size or (480, 320)
     out = args.out
     start = time.perf_counter()
-    records = []
+    records, reused = [], []
     for i, name in enumerate(scenes, 1):
         path = out / "scenes" / f"{name}.json"
         record = None if args.fresh else load_record(path, budget, width, height)
@@ -109,6 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             write_json_atomic(path, record)
         else:
             log("finished in an earlier run: reusing its record")
+            reused.append(name)
         plot_scene(record, out / "plots" / f"{name}.png")
         records.append(record)
         # Each scene compiles a few hundred programs; kept alive across 21 scenes they exhaust
@@ -124,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python -m benchmarks.run" + (" " + shlex.join(argv if argv is not None else sys.argv[1:])).rstrip(),
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "budget": budget.name, "width": width, "height": height,
-        "time_budget": args.time_budget, "seconds": time.perf_counter() - start, **_machine(),
+        "time_budget": args.time_budget, "seconds": time.perf_counter() - start,
+        "reused": reused, **_machine(),
     }
     report = write_report(out / "report.md", records, meta)
     write_json_atomic(out / "run.json", {"meta": meta, "scenes": [r["scene"] for r in records]})

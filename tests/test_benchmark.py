@@ -42,11 +42,29 @@ def test_outputs_and_record(smoke):
     assert "python -m benchmarks.run --budget smoke" in report
 
 
+def test_a_resumed_search_shows_no_search_time(smoke):
+    """A search that went on from an earlier process's checkpoint was not timed end to end:
+    the report says 'resumed' and leaves it out of the 10-minute count."""
+    from benchmarks._report import scene_row, write_report
+
+    out, _ = smoke
+    record = json.loads((out / "scenes" / "checkerboard.json").read_text())
+    assert record["search"]["resumed"] is False
+    assert f"| {record['search']['prepare_s'] + record['search']['ours_s']:.0f} s |" in scene_row(record)
+    record["search"]["resumed"] = True
+    assert "| resumed |" in scene_row(record)
+    text = write_report(out / "resumed" / "report.md", [record], {
+        "command": "test", "date": "today", "budget": "smoke", "width": 48, "height": 32,
+        "time_budget": 20.0, "seconds": 1.0, **bench._machine()}).read_text()
+    assert "within 10 minutes: **0/0** scenes" in text
+
+
 def test_rerun_reuses_the_finished_scene(smoke, capsys):
     out, args = smoke
     before = (out / "scenes" / "checkerboard.json").read_text()
     assert bench.main(args) == 0
     assert "finished in an earlier run" in capsys.readouterr().err
+    assert "(records of checkerboard reused from earlier runs)" in (out / "report.md").read_text()
     assert (out / "scenes" / "checkerboard.json").read_text() == before
 
 
