@@ -77,9 +77,11 @@ def scene_row(r: dict[str, Any]) -> str:
 def _search_time(r: dict[str, Any]) -> str:
     """Preparation + our search, or 'resumed' where the search went on from a checkpoint of an
     earlier process (its time is not measured end to end)."""
-    if r["search"].get("resumed"):
-        return "resumed"
-    return f"{r['search']['prepare_s'] + r['search']['ours_s']:.0f} s"
+    return "resumed" if r["search"].get("resumed") else f"{_search_seconds(r):.0f} s"
+
+
+def _search_seconds(r: dict[str, Any]) -> float:
+    return r["search"]["prepare_s"] + r["search"]["ours_s"]
 
 
 def _summary(records: list[dict[str, Any]]) -> list[str]:
@@ -91,7 +93,7 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
     ten = sum(x >= 10 for x in times)
     dom = sum(r["comparison"]["dominates_dorn"] for r in records)
     timed = [r for r in records if not r["search"].get("resumed")]
-    quick = sum(r["search"]["prepare_s"] + r["search"]["ours_s"] <= 600 for r in timed)
+    quick = sum(_search_seconds(r) <= 600 for r in timed)
     return [
         f"| **summary ({n} scenes)** | | | | | | geo-mean {_geomean(ratios):.2f} ({_geomean(best):.2f}) "
         f"| geo-mean {_geomean(times):.1f}x | {dom}/{n} | | |",

@@ -211,15 +211,17 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
     log("search: preparing (nodes, correlations, evaluator, cost model)")
     setup = _search_setup(bench, ts, cache)
     searches = {}
+
+    def checkpoint(method: str) -> Path:
+        return cache / f"{name}-{width}x{height}-{method}.npz"
+
+    resumed = checkpoint("ours").exists()  # then its time is not measured end to end
     for method, families, config in (("ours", setup.families, budget.search),
                                      ("dorn", ("none", "dorn"), budget.dorn_search)):
         this = setup if method == "ours" else setup.with_families(families)
         log(f"search: {method} ({config.population} x {config.generations} x {config.restarts})")
         t0 = time.perf_counter()
-        checkpoint = cache / f"{name}-{width}x{height}-{method}.npz"
-        if method == "ours":
-            resumed = checkpoint.exists()
-        result = run(this, config, checkpoint=checkpoint,
+        result = run(this, config, checkpoint=checkpoint(method),
                      validate=budget.validate if method == "ours" else 0)
         searches[method] = (result, time.perf_counter() - t0)
 
