@@ -269,6 +269,7 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
             "prepare_s": setup.prepare_s, "ours_s": searches["ours"][1],
             "dorn_s": searches["dorn"][1], "resumed": resumed, "evaluations": result.evaluations,
             "individuals": int(len(result.errors)), "shares": result.shares,
+            "phases_s": result.phases_s,
             "cost_model": result.validation and {
                 k: result.validation[k] for k in ("count", "spearman", "median_relative_error")},
             "training_frontier": [p.as_dict() | {"policy": None} for p in result.frontier],

@@ -261,3 +261,8 @@ def test_retimed_frontier_is_all_measured(setup):
     assert len(result.validation["genomes"]) == 3
     for p in result.frontier:
         assert p.seconds == setup.timer.seconds(p.policy.genome)
+    # The phases add up to the run's wall time; every program timed in the run is counted.
+    phases = result.phases_s
+    assert sum(phases[k] for k in ("genetic", "validation", "retime")) == pytest.approx(result.elapsed_s)
+    assert min(phases["genetic"], phases["validation"], phases["retime"]) >= 0
+    assert 0 <= phases["timed"] <= 3 + len(result.frontier)

@@ -185,6 +185,9 @@ class SearchResult:
       Table 2; correlation over the nodes with two random operands).
     - `validation`: the cost model against real timings (Spearman's rank correlation), if run.
     - `elapsed_s`, `evaluations`: wall time of `run` and number of population evaluations.
+    - `phases_s`: wall time of the genetic search (`genetic`), the cost model's validation
+      (`validation`) and the frontier's real timings (`retime`), and the number of programs
+      timed for real in `run` (`timed`; cached timings are not counted).
     """
 
     frontier: list[FrontierPoint]
@@ -198,6 +201,7 @@ class SearchResult:
     evaluations: int
     config: GeneticConfig
     plain_seconds: float
+    phases_s: dict[str, float] = dataclasses.field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -209,6 +213,7 @@ class SearchResult:
             "individuals": int(len(self.errors)),
             "config": self.config.as_dict(),
             "plain_seconds": self.plain_seconds,
+            "phases_s": self.phases_s,
         }
 
     def save(self, path: str | os.PathLike) -> None:
@@ -292,6 +297,7 @@ def run(
             bar.close()
             raise SearchInterrupted(evaluations)
     bar.close()
+    timed_before, genetic_end = setup.timer.measured, time.perf_counter()
     genomes = np.stack(state["genomes"])
     errors = np.asarray(state["errors"])
     labels = state["labels"]
@@ -299,7 +305,11 @@ def run(
     if validate:  # the model that guided the search, against real timings
         picks = np.random.default_rng(config.seed + 1000).choice(len(genomes), size=min(validate, len(genomes)), replace=False)
         validation = model.validate(setup.timer, [genomes[i] for i in picks])
+    validation_end = time.perf_counter()
     frontier = _final_frontier(setup, genomes, errors, labels, retime, validation)
+    end = time.perf_counter()
+    phases = {"genetic": genetic_end - start, "validation": validation_end - genetic_end,
+              "retime": end - validation_end, "timed": setup.timer.measured - timed_before}
     return SearchResult(
         frontier=frontier,
         genomes=genomes,
@@ -308,10 +318,11 @@ def run(
         labels=labels,
         shares=shares(setup.nodes, [p.policy for p in frontier]),
         validation=validation,
-        elapsed_s=time.perf_counter() - start,
+        elapsed_s=end - start,
         evaluations=evaluations,
         config=config,
         plain_seconds=model.plain_seconds,
+        phases_s=phases,
     )
 
 
