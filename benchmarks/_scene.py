@@ -111,7 +111,7 @@ class SceneBench:
                        policy.to_json() if policy is not None else None, note)
 
 
-def _search_setup(bench: SceneBench, ts, cache: Path):
+def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant]):
     train = (jnp.asarray(ts.x), jnp.asarray(ts.y), jnp.asarray(ts.t))
     target = tuple(jnp.asarray(ts.ground_truth[:, c]) for c in range(3))
     gx, gy = pixel_grid(bench.width, bench.height)
@@ -121,6 +121,8 @@ def _search_setup(bench: SceneBench, ts, cache: Path):
         cache_dir=cache / f"{bench.name}-{bench.width}x{bench.height}",
         timing_runs=bench.budget.timing_runs, frame=bench.frame,
         calibration=bench.budget.calibration,
+        # no AA and MSAA were just timed on this frame: the cost model's calibration reuses them
+        measured={("plain" if v.method == "no AA" else v.label): v.ms / 1e3 for v in measured},
     )
 
 
@@ -209,7 +211,7 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
             for n in MSAA_COUNTS for p in [smoothjax.Policy.preset(f"msaa{n}")]]
 
     log("search: preparing (nodes, correlations, evaluator, cost model)")
-    setup = _search_setup(bench, ts, cache)
+    setup = _search_setup(bench, ts, cache, [noaa, *msaa])
     searches = {}
 
     def checkpoint(method: str) -> Path:

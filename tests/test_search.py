@@ -266,3 +266,19 @@ def test_retimed_frontier_is_all_measured(setup):
     assert sum(phases[k] for k in ("genetic", "validation", "retime")) == pytest.approx(result.elapsed_s)
     assert min(phases["genetic"], phases["validation"], phases["retime"]) >= 0
     assert 0 <= phases["timed"] <= 3 + len(result.frontier)
+
+
+def test_times_measured_elsewhere_are_not_timed_again(setup):
+    """`prepare(measured=...)` hands the timer programs already timed on its frame (the
+    benchmark's no AA and MSAA); an unknown label is an error that lists the labels."""
+    from smoothjax.search._cost_model import StaticTimer
+    from smoothjax.search._genetic import initial_guesses
+    from smoothjax.search._search import _record_measured
+
+    timer = StaticTimer(search_job.shader, 0.3, 0, search_job.TIME, setup.nodes)
+    genomes, labels, _ = initial_guesses(len(setup.nodes), GeneticConfig(families=search_job.FAMILIES))
+    guesses = dict(zip(labels, genomes))
+    _record_measured(timer, guesses, {"plain": 0.5, "msaa8": 2.0})
+    assert (timer.plain_seconds(), timer.seconds(guesses["msaa8"]), timer.measured) == (0.5, 2.0, 0)
+    with pytest.raises(ValueError, match=r"msaa3.*'plain', 'gaussian'"):
+        _record_measured(timer, guesses, {"msaa3": 1.0})

@@ -106,6 +106,13 @@ class StaticTimer:
         smoothed = _api.smooth(self.fun, self.sigma, argnums=self.argnums, policy=policy, key=self.key)
         return self._timed(genome, smoothed)
 
+    def record(self, genome: np.ndarray | None, seconds: float) -> None:
+        """Take a time measured elsewhere for `genome` (None: the unsmoothed program) on this
+        timer's frame, so that the program is not timed again."""
+        self.cache[self._key(genome)] = float(seconds)
+        if self.cache_path:
+            write_json_atomic(self.cache_path, self.cache)
+
     def _timed(self, genome, program: Callable) -> float:
         from ..render._timing import time_render
 

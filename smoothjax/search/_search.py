@@ -116,6 +116,7 @@ def prepare(
     calibration: Sequence[str] | None = None,
     timing_runs: int = 5,
     frame: Callable[[Callable], Callable[[], Any]] | None = None,
+    measured: dict[str, float] | None = None,
 ) -> Setup:
     """Build a search's evaluator, timer and cost model.
 
@@ -136,6 +137,9 @@ def prepare(
     - `timing_runs`: timed runs per program (median).
     - `frame`: how programs are run for timing (see `StaticTimer`; default: jitted on
       `time_args`).
+    - `measured`: seconds already measured on the timing frame, by initial-guess label
+      ("plain" for the unsmoothed program, "msaa8", "gaussian", ...): those programs are not
+      timed again (the benchmark has just timed no AA and MSAA on the same frame).
 
     **Returns:** a `Setup`.
     """
@@ -162,6 +166,7 @@ def prepare(
                         cache_path=cache_path, runs=timing_runs, frame=frame)
     costs = node_costs(fun, *(_head(a, 64) for a in time_args), sigma=sigma, argnums=argnums)
     guesses, labels, _ = initial_guesses(len(nodes), GeneticConfig(families=families))
+    _record_measured(timer, dict(zip(labels, guesses)), measured or {})
     if calibration is not None:
         guesses = [g for g, label in zip(guesses, labels) if label in calibration]
     model = CostModel.calibrate(costs, timer, guesses)
@@ -169,6 +174,16 @@ def prepare(
         fun, sigma, argnums, nodes, rho, evaluator, timer, model, families, key, train_args,
         target, loss, devices, time.perf_counter() - start,
     )
+
+
+def _record_measured(timer: StaticTimer, guesses: dict[str, np.ndarray],
+                     measured: dict[str, float]) -> None:
+    unknown = sorted(set(measured) - set(guesses) - {"plain"})
+    if unknown:
+        raise ValueError(f"measured: no initial guess is labelled {unknown}; "
+                         f"the labels are {['plain', *guesses]}")
+    for label, seconds in measured.items():
+        timer.record(guesses.get(label), seconds)
 
 
 def _head(a: Any, n: int) -> Any:
