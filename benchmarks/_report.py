@@ -84,6 +84,15 @@ def _search_seconds(r: dict[str, Any]) -> float:
     return r["search"]["prepare_s"] + r["search"]["ours_s"]
 
 
+def _phases(r: dict[str, Any]) -> str:
+    """Where the search's time went (records from before phases were kept have none)."""
+    p = r["search"].get("phases_s")
+    if not p:
+        return ""
+    return (f"; genetic search {p['genetic']:.0f} s, cost-model validation {p['validation']:.0f} s, "
+            f"frontier timing {p['retime']:.0f} s, {p['timed']} programs timed")
+
+
 def _summary(records: list[dict[str, Any]]) -> list[str]:
     n = len(records)
     ratios = [r["comparison"]["ours_over_msaa_error"] for r in records]
@@ -212,7 +221,8 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
                   f"Shown variant: `{r['chosen']['ours']['label']}` ({r['chosen']['ours']['note']}). "
                   f"Frontier sizes: ours {len(r['ours'])}, Dorn {len(r['dorn'])}; "
                   f"{r['search']['individuals']} individuals evaluated in {r['search']['ours_s']:.0f} s "
-                  f"(preparation {r['search']['prepare_s']:.0f} s); scene total {r['seconds']:.0f} s.", ""]
+                  f"(preparation {r['search']['prepare_s']:.0f} s{_phases(r)}); "
+                  f"scene total {r['seconds']:.0f} s.", ""]
     text = "\n".join(lines) + "\n"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")

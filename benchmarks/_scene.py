@@ -63,6 +63,17 @@ class Variant:
         return (self.relative_time, self.error)
 
 
+def program_key(policy: smoothjax.Policy) -> str:
+    """A key shared by the policies that compute the same program: a genome with one gene on
+    every node (no constant correlation, no variance adjustment) is the uniform preset of that
+    gene (the search's "msaa32" guess is the benchmark's MSAA 32)."""
+    genome = policy.genome
+    if (genome is not None and policy.std_scale is None and np.all(genome == genome[0])
+            and smoothjax.CORRELATIONS[int(genome[0, 1])] != "constant"):
+        policy = smoothjax.Policy(uniform=tuple(int(v) for v in genome[0]))
+    return json.dumps(policy.to_json(), sort_keys=True)
+
+
 def _stack(planes) -> np.ndarray:
     return np.stack([np.asarray(p, np.float32) for p in planes], axis=-1)
 
@@ -99,7 +110,7 @@ class SceneBench:
     def variant(self, method: str, label: str, call: Callable[[], Any], gt: np.ndarray,
                 policy: smoothjax.Policy | None = None, training_error: float | None = None,
                 note: str = "") -> Variant:
-        key = None if policy is None else json.dumps(policy.to_json(), sort_keys=True)
+        key = None if policy is None else program_key(policy)
         measured = self._by_policy.get(key) if key is not None else None
         if measured is None:
             measured = self.timed(call, label)

@@ -5,6 +5,7 @@ report runs (on the CPU, at a tiny size)."""
 import json
 import math
 
+import jax
 import pytest
 
 from benchmarks import run as bench
@@ -40,6 +41,12 @@ def test_outputs_and_record(smoke):
     assert "| checkerboard |" in report and "cost-model Spearman" in report
     assert f"{record['chosen']['ours']['error']:.3f}" in report
     assert "python -m benchmarks.run --budget smoke" in report
+    phases = record["search"]["phases_s"]
+    assert f"genetic search {phases['genetic']:.0f} s" in report and phases["timed"] >= 1
+    # The cost model was calibrated with the no-AA and MSAA times measured just before.
+    (timings,) = (out / "cache" / "checkerboard-48x32").glob("timings-*.json")
+    cached = set(json.loads(timings.read_text()).values())
+    assert {v["ms"] / 1e3 for v in [record["no_aa"], *record["msaa"]]} <= cached
 
 
 def test_a_resumed_search_shows_no_search_time(smoke):
@@ -103,3 +110,27 @@ def test_msaa_interpolation_is_exact_on_a_power_law():
     assert cmp.choose_within(points, 5) == 1 and cmp.choose_within(points, 0.5) == 0
     assert cmp.closest_in_time(points, 5) == 1 and cmp.lowest_error(points) == 2
     assert cmp.pareto([(2, 0.1), (1, 0.2), (3, 0.15), (4, 0.05)]) == [1, 0, 3]
+
+
+def test_a_uniform_genome_is_timed_as_its_preset():
+    """The search's uniform guesses (one gene on every node) compute the same program as the
+    benchmark's presets, so they share one timing; other genomes keep their own."""
+    import numpy as np
+
+    import smoothjax
+    from benchmarks._scene import program_key
+    from smoothjax.render import render
+    from smoothjax.scenes import get_scene
+
+    fn = get_scene("checkerboard", width=24, height=16).fn
+    nodes = smoothjax.nodes(fn, 1.0, 1.0, 0.0, sigma=(0.5, 0.5), argnums=(0, 1))
+    preset = smoothjax.Policy.preset("msaa4")
+    genome = np.tile(np.asarray(preset.uniform_gene, np.int32), (len(nodes), 1))
+    uniform = smoothjax.Policy.from_genome(nodes, genome, rho=np.full(len(nodes), 0.3, np.float32))
+    assert program_key(uniform) == program_key(preset)
+    images = [render(smoothjax.smooth(fn, (0.5, 0.5), argnums=(0, 1), policy=p,
+                                      key=jax.random.PRNGKey(0)), 24, 16) for p in (preset, uniform)]
+    np.testing.assert_array_equal(*images)
+    mixed = genome.copy()
+    mixed[0] = smoothjax.Policy.preset("gaussian").uniform_gene
+    assert program_key(smoothjax.Policy.from_genome(nodes, mixed)) != program_key(preset)
