@@ -93,6 +93,7 @@ class SceneBench:
         # One measurement per program: the same policy on two frontiers (the uniform "none" of
         # ours and of Dorn-only, an MSAA guess on ours) must not be told apart by timing noise.
         self._by_policy: dict[str, tuple[np.ndarray, float, float]] = {}
+        self.timer = None  # the search's StaticTimer, once prepared (its programs are reused)
 
     def frame(self, fn: Callable, samples: int = 1) -> Callable[[], Any]:
         w, h = self.width, self.height
@@ -105,6 +106,11 @@ class SceneBench:
         return _stack(call()), float(timing.ratio), timing.median_ms
 
     def smoothed(self, policy: smoothjax.Policy) -> Callable:
+        timer = self.timer
+        if (timer is not None and policy.genome is not None and policy.std_scale is None
+                and policy.node_paths == tuple(n.path for n in timer.nodes)
+                and np.array_equal(policy.rho, timer.rho)):
+            return timer.program(policy.genome)  # the search timed it: reuse its compilation
         return smoothjax.smooth(self.fn, SIGMA_PX, argnums=(0, 1), policy=policy, key=KEY)
 
     def variant(self, method: str, label: str, call: Callable[[], Any], gt: np.ndarray,
@@ -223,6 +229,7 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
 
     log("search: preparing (nodes, correlations, evaluator, cost model)")
     setup = _search_setup(bench, ts, cache, [noaa, *msaa])
+    bench.timer = setup.timer
     searches = {}
 
     def checkpoint(method: str) -> Path:

@@ -134,3 +134,34 @@ def test_a_uniform_genome_is_timed_as_its_preset():
     mixed = genome.copy()
     mixed[0] = smoothjax.Policy.preset("gaussian").uniform_gene
     assert program_key(smoothjax.Policy.from_genome(nodes, mixed)) != program_key(preset)
+
+
+def test_the_benchmark_renders_the_searchs_programs_without_compiling_them_again(tmp_path):
+    """A frontier point the search timed is rendered with the timer's program object, whose
+    compilation jax has cached; a variance-adjusted policy is a new program."""
+    import numpy as np
+
+    import smoothjax
+    from benchmarks._budget import BUDGETS
+    from benchmarks._scene import SceneBench
+    from smoothjax.search._cost_model import KEPT_PROGRAMS, StaticTimer
+
+    bench = SceneBench("checkerboard", 24, 16, BUDGETS["smoke"], tmp_path, print)
+    x = np.linspace(0.0, 23.0, 8, dtype=np.float32)
+    nodes = smoothjax.nodes(bench.fn, x, x, 0.0 * x, sigma=(0.5, 0.5), argnums=(0, 1))
+    rho = np.zeros(len(nodes), np.float32)
+    bench.timer = StaticTimer(bench.fn, (0.5, 0.5), (0, 1), (x, x, 0.0 * x), nodes, rho=rho,
+                              frame=bench.frame)
+    genomes = [np.tile(np.asarray(smoothjax.Policy.preset(p).uniform_gene, np.int32), (len(nodes), 1))
+               for p in ("gaussian", "box")]
+    first = bench.timer.program(genomes[0])
+    assert bench.smoothed(smoothjax.Policy.from_genome(nodes, genomes[0], rho=rho)) is first
+    assert bench.timer.program(genomes[1]) is not first
+    adjusted = smoothjax.Policy(genomes[0], rho, std_scale=np.ones(len(nodes), np.float32),
+                                node_paths=[n.path for n in nodes])
+    assert bench.smoothed(adjusted) is not first
+    for i in range(KEPT_PROGRAMS):  # the oldest programs are let go
+        g = genomes[1].copy()
+        g[:, 2], g[1, 0], g[2, 0] = i % 5, (i // 5) % 8, i // 40
+        bench.timer.program(g)
+    assert bench.timer.program(genomes[0]) is not first

@@ -9,6 +9,7 @@ timings is what `validate` reports. Every point of a final frontier is timed for
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import hashlib
@@ -23,6 +24,10 @@ import numpy as np
 from .. import _api
 from .._cost import NodeCosts
 from .._policy import Policy, write_json_atomic
+
+
+#: Smoothed programs a `StaticTimer` keeps (with their compilations) for reuse.
+KEPT_PROGRAMS = 64
 
 
 def spearman(a: Sequence[float], b: Sequence[float]) -> float:
@@ -88,6 +93,7 @@ class StaticTimer:
         self.context = (f"{_api.fingerprint(self.nodes)}|{dev.platform}:{dev.device_kind}|"
                         f"{jax.__version__}|{_source_fingerprint()}")
         self.measured = 0
+        self._programs: collections.OrderedDict[str, Callable] = collections.OrderedDict()
 
     def _jitted(self, program: Callable) -> Callable[[], Any]:
         compiled = jax.jit(program)
@@ -102,9 +108,22 @@ class StaticTimer:
         return self._timed(None, self.fun)
 
     def seconds(self, genome: np.ndarray) -> float:
+        return self._timed(genome, self.program(genome))
+
+    def program(self, genome: np.ndarray) -> Callable:
+        """The static smoothed program of `genome`. The last `KEPT_PROGRAMS` are kept, so that
+        a caller rendering a timed program again (the benchmark, its frontier) reuses its
+        compilation instead of compiling it a second time."""
+        key = self._key(genome)
+        if key in self._programs:
+            self._programs.move_to_end(key)
+            return self._programs[key]
         policy = Policy.from_genome(self.nodes, np.asarray(genome, np.int32), rho=self.rho)
         smoothed = _api.smooth(self.fun, self.sigma, argnums=self.argnums, policy=policy, key=self.key)
-        return self._timed(genome, smoothed)
+        self._programs[key] = smoothed
+        if len(self._programs) > KEPT_PROGRAMS:
+            self._programs.popitem(last=False)
+        return smoothed
 
     def record(self, genome: np.ndarray | None, seconds: float) -> None:
         """Take a time measured elsewhere for `genome` (None: the unsmoothed program) on this
