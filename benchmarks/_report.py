@@ -84,6 +84,16 @@ def _search_seconds(r: dict[str, Any]) -> float:
     return r["search"]["prepare_s"] + r["search"]["ours_s"]
 
 
+def _made(r: dict[str, Any]) -> str:
+    """When, at which commit and with which XLA flags a record was made (older records do not
+    say)."""
+    m = r.get("made")
+    if not m:
+        return ""
+    return (f" Record made {m['date']} at commit {m['commit']} (JAX {m['jax_version']}, XLA flags "
+            f"`{m['xla_flags'] or '(none)'}`).")
+
+
 def _phases(r: dict[str, Any]) -> str:
     """Where the search's time went (records from before phases were kept have none)."""
     p = r["search"].get("phases_s")
@@ -185,7 +195,7 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "# smoothjax benchmark: error against run time",
         "",
         f"Command: `{meta['command']}`  ",
-        f"Date: {meta['date']}; budget `{meta['budget']}`; frame {meta['width']} x {meta['height']}; "
+        f"Date: {meta['date']}; commit {meta.get('commit', 'unknown')}; budget `{meta['budget']}`; frame {meta['width']} x {meta['height']}; "
         f"run time {meta['seconds'] / 60:.1f} min{_reused(meta)}.  ",
         f"Machine: {meta['machine']}; device {meta['device']}; JAX {meta['jax_version']}; "
         f"XLA flags `{meta['xla_flags'] or '(none)'}`; Python {meta['python']}.",
@@ -222,7 +232,7 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
                   f"Frontier sizes: ours {len(r['ours'])}, Dorn {len(r['dorn'])}; "
                   f"{r['search']['individuals']} individuals evaluated in {r['search']['ours_s']:.0f} s "
                   f"(preparation {r['search']['prepare_s']:.0f} s{_phases(r)}); "
-                  f"scene total {r['seconds']:.0f} s.", ""]
+                  f"scene total {r['seconds']:.0f} s.{_made(r)}", ""]
     text = "\n".join(lines) + "\n"
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")

@@ -19,6 +19,7 @@ import gc
 import os
 import platform
 import shlex
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -68,6 +69,23 @@ def _machine() -> dict[str, str]:
     }
 
 
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def _commit() -> str:
+    """The checkout's commit (with '+changes' when the tree differs from it), or 'unknown'."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short=10", "HEAD"], cwd=root, text=True,
+                              capture_output=True, check=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               text=True, capture_output=True, check=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head + ("+changes" if dirty else "")
+
+
 def _log(scene: str, index: int, total: int, start: float):
     def log(stage: str) -> None:
         print(f"[{index}/{total} {scene} {time.perf_counter() - start:5.0f}s] {stage}",
@@ -106,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         log = _log(name, i, len(scenes), start)
         if record is None:
             record = run_scene(name, width, height, budget, out, time_budget=args.time_budget, log=log)
+            record["made"] = {"date": _now(), "commit": _commit(), **_machine()}
             write_json_atomic(path, record)
         else:
             log("finished in an earlier run: reusing its record")
@@ -123,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{c['ours_over_msaa_error']:.2f}; MSAA time/ours {c['msaa_time_over_ours']:.1f}x")
     meta = {
         "command": "python -m benchmarks.run" + (" " + shlex.join(argv if argv is not None else sys.argv[1:])).rstrip(),
-        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "date": _now(), "commit": _commit(),
         "budget": budget.name, "width": width, "height": height,
         "time_budget": args.time_budget, "seconds": time.perf_counter() - start,
         "reused": reused, **_machine(),

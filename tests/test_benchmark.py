@@ -41,6 +41,7 @@ def test_outputs_and_record(smoke):
     assert "| checkerboard |" in report and "cost-model Spearman" in report
     assert f"{record['chosen']['ours']['error']:.3f}" in report
     assert "python -m benchmarks.run --budget smoke" in report
+    assert f"at commit {record['made']['commit']}" in report
     phases = record["search"]["phases_s"]
     assert f"genetic search {phases['genetic']:.0f} s" in report and phases["timed"] >= 1
     # The cost model was calibrated with the no-AA and MSAA times measured just before.

@@ -2,6 +2,7 @@
 over simulated devices, the cost model."""
 
 import dataclasses
+import inspect
 import json
 import os
 import signal
@@ -42,6 +43,26 @@ def test_frontier_and_ranks():
     assert np.all(np.floor(ranks[[0, 2, 3]]) == 0) and np.floor(ranks[5]) > 0
     assert np.floor(ranks[1]) == 1 and np.floor(ranks[4]) == 1
     assert dominates([(1, 0.1)], [(1, 0.2), (3, 0.1)]) and not dominates([(2, 0.1)], [(1, 0.2)])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_thinned_frontier_keeps_the_fastest_of_each_error_band(seed):
+    """Thinned with step s: a subset of the frontier that starts with its fastest point and
+    ends with its most accurate, whose consecutive errors fall by more than s, and in which
+    every dropped frontier point is within s of the error of a faster kept point."""
+    rng = np.random.default_rng(seed)
+    times, errors = rng.uniform(1, 30, 400), rng.uniform(0.01, 0.2, 400)
+    full = frontier_indices(times, errors)
+    thin = frontier_indices(times, errors, step=0.1)
+    assert set(thin) <= set(full) and thin[0] == full[0] and thin[-1] == full[-1]
+    kept = errors[thin]
+    assert np.all(kept[1:-1] < 0.9 * kept[:-2])
+    for i in set(full) - set(thin):
+        faster = [j for j in thin if times[j] <= times[i]]
+        assert errors[faster[-1]] * 0.9 <= errors[i]
+    assert frontier_indices(times, errors, step=0.0) == full
+    with pytest.raises(ValueError, match="step"):
+        frontier_indices(times, errors, step=1.0)
 
 
 def test_spearman_matches_scipy():
@@ -98,15 +119,16 @@ def reference(setup):
 
 
 def test_search_finds_a_frontier_better_than_uniform(setup, reference):
-    """The frontier holds every individual that no other beats in both predicted time and
-    error; it reaches an error no larger than every uniform guess's."""
+    """The (thinned) frontier beats every individual in predicted time and, up to the thinning
+    step, in error; it reaches an error no larger than every uniform guess's."""
     errors, times = reference.errors, reference.predicted_relative
     assert len(errors) == search_job.CONFIG.population * search_job.CONFIG.generations * search_job.CONFIG.restarts
     front = [(p.seconds, p.error) for p in reference.frontier]
     assert all(a[0] <= b[0] and a[1] > b[1] for a, b in zip(front, front[1:]))
     assert min(e for _, e in front) == pytest.approx(np.nanmin(errors))
+    step = inspect.signature(run).parameters["frontier_step"].default
     assert dominates([(p.relative_time, p.error) for p in reference.frontier],
-                     list(zip(times.tolist(), errors.tolist())))
+                     list(zip(times.tolist(), (errors / (1 - step)).tolist())))
     uniform = [e for e, label in zip(errors, reference.labels) if not label.startswith("r")]
     assert min(e for _, e in front) <= min(uniform)
     fam = reference.shares["families"]

@@ -14,22 +14,33 @@ def _clean(values: Sequence[float]) -> np.ndarray:
     return np.where(np.isfinite(arr), arr, NAN_ERROR)
 
 
-def frontier_indices(times: Sequence[float], errors: Sequence[float]) -> list[int]:
+def frontier_indices(times: Sequence[float], errors: Sequence[float], step: float = 0.0) -> list[int]:
     """Indices of the Pareto frontier: sort by (time, error) and keep each point whose error is
     strictly lower than that of the last point kept (NaN and inf count as 1e100).
+
+    With `step` > 0, the frontier is thinned: a point is kept only if its error is below
+    `(1 - step)` times the last kept point's (the fastest point of each error band survives),
+    and the most accurate point is always kept.
 
     !!! Example
         ```python
         frontier_indices([1, 2, 3], [0.5, 0.6, 0.1])  # [0, 2]
+        frontier_indices([1, 2, 3], [0.5, 0.49, 0.1], step=0.05)  # [0, 2]
         ```
     """
+    if not 0.0 <= step < 1.0:
+        raise ValueError(f"step must be in [0, 1), got {step}")
     t, e = _clean(times), _clean(errors)
     order = np.lexsort((e, t))
-    kept, best = [], np.inf
+    kept, kept_error, best, last = [], np.inf, np.inf, None
     for i in order:
-        if e[i] < best:
-            kept.append(int(i))
-            best = e[i]
+        if e[i] < best:  # on the frontier
+            best, last = e[i], int(i)
+            if e[i] < (1.0 - step) * kept_error:
+                kept.append(last)
+                kept_error = e[i]
+    if last is not None and kept[-1] != last:
+        kept.append(last)
     return kept
 
 

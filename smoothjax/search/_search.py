@@ -249,6 +249,7 @@ def run(
     progress: bool = True,
     validate: int = 0,
     retime: bool = True,
+    frontier_step: float = 0.03,
     stop_after: int | None = None,
 ) -> SearchResult:
     """Run the genetic search.
@@ -264,6 +265,9 @@ def run(
     - `validate`: time this many random evaluated individuals for real and report the cost
       model's rank correlation.
     - `retime`: time every frontier point for real (until the frontier is all measured).
+    - `frontier_step`: the returned frontier is thinned to points whose errors are at least
+      this fraction apart (the fastest of each band, and the most accurate point), so that
+      near-duplicates are neither timed nor rendered (0: the whole frontier).
     - `stop_after`: stop after this many population evaluations (for tests of resumption).
 
     **Returns:** a `SearchResult`.
@@ -321,7 +325,7 @@ def run(
         picks = np.random.default_rng(config.seed + 1000).choice(len(genomes), size=min(validate, len(genomes)), replace=False)
         validation = model.validate(setup.timer, [genomes[i] for i in picks])
     validation_end = time.perf_counter()
-    frontier = _final_frontier(setup, genomes, errors, labels, retime, validation)
+    frontier = _final_frontier(setup, genomes, errors, labels, retime, validation, frontier_step)
     end = time.perf_counter()
     phases = {"genetic": genetic_end - start, "validation": validation_end - genetic_end,
               "retime": end - validation_end, "timed": setup.timer.measured - timed_before}
@@ -360,7 +364,7 @@ def _labels(population, ops: Operators, restart: int, generation: int) -> list[s
 
 
 def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
-                    validation: dict | None = None) -> list[FrontierPoint]:
+                    validation: dict | None = None, step: float = 0.0) -> list[FrontierPoint]:
     """The frontier over every individual, with its times measured for real: re-time the
     frontier's members until every member of the recomputed frontier is measured. After each
     round the cost model is refitted to every time measured so far (calibration, validation
@@ -382,7 +386,7 @@ def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
         if i is not None:
             seconds[i], measured[i] = sec, True
     for _ in range(10 if retime else 0):
-        front = frontier_indices(seconds, errors[index])
+        front = frontier_indices(seconds, errors[index], step)
         todo = [i for i in front if not measured[i]]
         if not todo:
             break
@@ -393,7 +397,7 @@ def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
             timed_seconds.append(seconds[i])
         model = model.refit(timed_genomes, timed_seconds)
         seconds[~measured] = model.seconds(genomes[index[~measured]])
-    front = frontier_indices(seconds, errors[index])
+    front = frontier_indices(seconds, errors[index], step)
     points = []
     for i in front:
         g = genomes[index[i]]
