@@ -278,6 +278,7 @@ def test_retimed_frontier_is_all_measured(setup):
     """With retiming, every point of the final frontier has a real time (the model is refitted
     to the measured times between rounds) and the validation reports its genomes."""
     config = GeneticConfig(population=8, generations=2, restarts=1, seed=11)
+    cached_before = len(setup.timer.cache)
     result = run(setup, config, progress=False, retime=True, validate=3)
     assert result.frontier and all(p.measured for p in result.frontier)
     assert len(result.validation["genomes"]) == 3
@@ -287,7 +288,8 @@ def test_retimed_frontier_is_all_measured(setup):
     phases = result.phases_s
     assert sum(phases[k] for k in ("genetic", "validation", "retime")) == pytest.approx(result.elapsed_s)
     assert min(phases["genetic"], phases["validation"], phases["retime"]) >= 0
-    assert 0 <= phases["timed"] <= 3 + len(result.frontier)
+    # (the retiming can also time candidates that then fall off the frontier)
+    assert phases["timed"] == len(setup.timer.cache) - cached_before
 
 
 def test_times_measured_elsewhere_are_not_timed_again(setup):
