@@ -51,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--time-budget", type=float, default=20.0,
                    help="the shown variant of ours: lowest error within this time relative to no AA")
     p.add_argument("--fresh", action="store_true", help="recompute scenes already finished, searches included")
+    p.add_argument("--xla-default-fusion", action="store_true",
+                   help="leave XLA:CPU's multi-output fusion off (XLA's default; records made "
+                        "before it was turned on, up to commit b2e23fd, ran so)")
     p.add_argument("--gpu-report", action="store_true",
                    help="1920 x 1080 frame times of no AA, MSAA 8 and 32 and frontier variants")
     return p
@@ -99,6 +102,10 @@ def main(argv: list[str] | None = None) -> int:
         from ._gpu import gpu_report
 
         return gpu_report(args.out, args.scenes, *(args.size or (1920, 1080)))
+    if not args.xla_default_fusion:
+        from smoothjax import enable_multi_output_fusion
+
+        enable_multi_output_fusion()
     import jax
     from smoothjax.scenes import list_scenes
 

@@ -25,6 +25,7 @@ from ._policy import SAMPLE_COUNTS as SAMPLE_COUNTS
 from ._policy import Policy as Policy
 from ._registry import supported_primitives as supported_primitives
 from ._values import Moments as Moments
+from ._xla import enable_multi_output_fusion as enable_multi_output_fusion
 
 try:
     __version__ = _version("smoothjax")

@@ -67,8 +67,8 @@ class StaticTimer:
     - `fun`, `sigma`, `argnums`, `key`: as for `smoothjax.smooth`.
     - `time_args`: the input to time on (for a scene, the whole frame's pixel grid).
     - `nodes`, `rho`: the program's nodes and constant correlations.
-    - `cache_path`: a JSON file of measured seconds keyed by program fingerprint, genome, device
-      and JAX version (None: no cache).
+    - `cache_path`: a JSON file of measured seconds keyed by program fingerprint, genome, device,
+      JAX version and XLA_FLAGS (None: no cache).
     - `runs`: timed runs per program (median; at least 5, after a warm-up that compiles).
     - `frame`: how a program is run for timing: `frame(program)` returns a zero-argument call
       (for a shader, `lambda f: lambda: render_planar(f, 480, 320)`: the whole tiled frame, as
@@ -91,7 +91,7 @@ class StaticTimer:
                 self.cache = json.load(f)
         dev = jax.devices()[0]
         self.context = (f"{_api.fingerprint(self.nodes)}|{dev.platform}:{dev.device_kind}|"
-                        f"{jax.__version__}|{_source_fingerprint()}")
+                        f"{jax.__version__}|{_source_fingerprint()}|{os.environ.get('XLA_FLAGS', '')}")
         self.measured = 0
         self._programs: collections.OrderedDict[str, Callable] = collections.OrderedDict()
 

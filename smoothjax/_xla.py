@@ -1,0 +1,86 @@
+"""XLA settings that smoothed programs need to run fast on the CPU.
+
+XLA:CPU does not fuse multiple outputs into one loop by default. A smoothed program is a wide
+elementwise graph (every node carries a mean and a variance, and most closed forms share
+sub-expressions between the two), so without multi-output fusion XLA duplicates each shared
+chain into every fusion that consumes it. On checkerboard_ripples (56 nodes, all Gaussian, one
+480x320 frame) that made the optimised HLO 8x larger than the program, compiled in 9 s instead
+of 2 s and ran in 260 ms instead of 15 ms (`python -m benchmarks.probe_compile
+checkerboard_ripples gaussian`, with and without the option). Plain supersampling gains less
+(about 1.3-1.8x), so the option also changes the comparison with MSAA.
+
+XLA reads its flags once, when JAX creates its first backend, so the option has to be set
+before the first JAX computation of the process.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import warnings
+
+MULTI_OUTPUT_FUSION = "xla_cpu_use_multi_output_fusion"
+_EXTRA = "--xla_backend_extra_options="
+
+
+def _backends_initialized() -> bool:
+    try:  # private, but the only way to know whether XLA_FLAGS can still take effect
+        from jax._src import xla_bridge
+    except ImportError:  # pragma: no cover - a JAX without the module: assume it is too late
+        return True
+    return bool(getattr(xla_bridge, "_backends", {True: None}))
+
+
+def with_multi_output_fusion(flags: str) -> str:
+    """`flags` (an XLA_FLAGS string) with multi-output fusion added to its backend options.
+
+    !!! Example
+        ```python
+        with_multi_output_fusion("--xla_force_host_platform_device_count=4")
+        # '--xla_force_host_platform_device_count=4 --xla_backend_extra_options=xla_cpu_use_multi_output_fusion'
+        ```
+    """
+    parts = shlex.split(flags)
+    for i, part in enumerate(parts):
+        if part.startswith(_EXTRA):
+            options = [o for o in part[len(_EXTRA):].split(",") if o]
+            if MULTI_OUTPUT_FUSION not in options:
+                parts[i] = _EXTRA + ",".join(options + [MULTI_OUTPUT_FUSION])
+            return " ".join(parts)
+    return " ".join(parts + [_EXTRA + MULTI_OUTPUT_FUSION])
+
+
+def multi_output_fusion_enabled() -> bool:
+    """Whether the process's XLA_FLAGS ask for multi-output fusion (it takes effect only if
+    they did so before JAX created its backends)."""
+    return MULTI_OUTPUT_FUSION in os.environ.get("XLA_FLAGS", "")
+
+
+def enable_multi_output_fusion() -> bool:
+    """Turn on XLA:CPU's multi-output fusion for this process (the module docstring says what it
+    changes). Call it before the first JAX computation;
+    it changes the whole process, so smoothjax never calls it on import.
+
+    **Returns:** True if the option is (or already was) in effect; False, with a warning, if
+    JAX's backends already exist, so that the option could not take effect.
+
+    !!! Example
+        ```python
+        import smoothjax
+        smoothjax.enable_multi_output_fusion()   # first thing, before any jnp computation
+        ```
+    """
+    if multi_output_fusion_enabled():
+        return True
+    flags = os.environ.get("XLA_FLAGS", "")
+    if _backends_initialized():
+        warnings.warn(
+            "smoothjax.enable_multi_output_fusion() was called after JAX created its backends, "
+            "so XLA will not see it; call it before the first JAX computation, or start Python "
+            f"with XLA_FLAGS='{with_multi_output_fusion(flags)}'",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return False
+    os.environ["XLA_FLAGS"] = with_multi_output_fusion(flags)
+    return True

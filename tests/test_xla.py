@@ -1,0 +1,64 @@
+"""The XLA setting smoothed programs are compiled with: multi-output fusion on the CPU."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax.numpy as jnp
+import pytest
+
+import smoothjax
+from smoothjax._xla import MULTI_OUTPUT_FUSION, with_multi_output_fusion
+
+OPTION = "--xla_backend_extra_options=" + MULTI_OUTPUT_FUSION
+
+
+@pytest.mark.parametrize(
+    "flags, expected",
+    [
+        ("", OPTION),
+        ("--xla_force_host_platform_device_count=4",
+         "--xla_force_host_platform_device_count=4 " + OPTION),
+        ("--xla_backend_extra_options=other_option",
+         "--xla_backend_extra_options=other_option," + MULTI_OUTPUT_FUSION),
+        (OPTION + " --xla_backend_optimization_level=0", OPTION + " --xla_backend_optimization_level=0"),
+    ],
+)
+def test_the_option_joins_existing_flags_once(flags, expected):
+    assert with_multi_output_fusion(flags) == expected
+
+
+_PROGRAM = textwrap.dedent("""
+    import sys
+    import smoothjax
+    if sys.argv[1] == "on":
+        assert smoothjax.enable_multi_output_fusion()
+    import jax, jax.numpy as jnp
+    f = lambda x, y: jnp.maximum(x * y, 0.0) ** 10 / (1.0 + y * y) + jnp.sin(x) * y
+    s = smoothjax.smooth(f, 0.5, argnums=(0, 1), policy=smoothjax.Policy.preset("gaussian"))
+    x = jnp.linspace(0.0, 1.0, 64)
+    print(jax.jit(s).lower(x, x).compile().as_text().count(" fusion("))
+""")
+
+
+def _fusions(mode: str) -> int:
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    out = subprocess.run([sys.executable, "-c", _PROGRAM, mode], env=env, check=True,
+                         capture_output=True, text=True, timeout=300)
+    return int(out.stdout.split()[-1])
+
+
+def test_enabling_it_before_jax_starts_fuses_a_nodes_mean_and_variance_together():
+    """Without the option XLA:CPU splits this smoothed program into several loops (and computes
+    the sub-expressions they share in each); with it, one loop."""
+    assert _fusions("off") > 1
+    assert _fusions("on") == 1
+
+
+def test_enabling_it_too_late_warns_and_changes_nothing(monkeypatch):
+    jnp.ones(2).block_until_ready()  # JAX's backends exist from here on
+    monkeypatch.setenv("XLA_FLAGS", "--xla_backend_optimization_level=2")
+    with pytest.warns(RuntimeWarning, match="before the first JAX computation"):
+        assert smoothjax.enable_multi_output_fusion() is False
+    assert os.environ["XLA_FLAGS"] == "--xla_backend_optimization_level=2"
