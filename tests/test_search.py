@@ -217,7 +217,8 @@ def test_four_simulated_devices_give_the_same_frontier(straight, tmp_path):
     a, cache = straight
     four = tmp_path / "four.json"
     _finish(_job([four, tmp_path / "b.npz", cache],
-                 env={"XLA_FLAGS": "--xla_force_host_platform_device_count=4"}))
+                 env={"XLA_FLAGS": os.environ.get("XLA_FLAGS", "")
+                      + " --xla_force_host_platform_device_count=4"}))
     b = json.loads(four.read_text())
     assert (a["devices"], b["devices"]) == (1, 4)
     assert a["genomes"] == b["genomes"]

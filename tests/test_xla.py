@@ -62,3 +62,20 @@ def test_enabling_it_too_late_warns_and_changes_nothing(monkeypatch):
     with pytest.warns(RuntimeWarning, match="before the first JAX computation"):
         assert smoothjax.enable_multi_output_fusion() is False
     assert os.environ["XLA_FLAGS"] == "--xla_backend_optimization_level=2"
+
+
+def test_timings_are_cached_per_xla_code_flags(monkeypatch):
+    """A time measured under other XLA flags is not reused, except for the count of simulated host
+    devices, which does not change a program's code."""
+    from smoothjax.search import StaticTimer
+
+    f = lambda x: jnp.sin(x) * x  # noqa: E731
+    x = jnp.linspace(0.0, 1.0, 8)
+    nodes = smoothjax.nodes(f, x, sigma=0.5)
+
+    def context(flags):
+        monkeypatch.setenv("XLA_FLAGS", flags)
+        return StaticTimer(f, 0.5, 0, (x,), nodes).context
+
+    assert context(OPTION) != context("")
+    assert context(OPTION) == context(OPTION + " --xla_force_host_platform_device_count=4")

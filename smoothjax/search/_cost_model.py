@@ -59,6 +59,13 @@ def _source_fingerprint() -> str:
     return digest.hexdigest()[:16]
 
 
+def _code_flags() -> str:
+    """The XLA_FLAGS that can change a program's compiled code (and so its time): all of them
+    but the count of simulated host devices, which only splits the host into more devices."""
+    flags = os.environ.get("XLA_FLAGS", "").split()
+    return " ".join(f for f in flags if not f.startswith("--xla_force_host_platform_device_count"))
+
+
 class StaticTimer:
     """Times static smoothed programs on the timing input, with a JSON cache.
 
@@ -68,7 +75,7 @@ class StaticTimer:
     - `time_args`: the input to time on (for a scene, the whole frame's pixel grid).
     - `nodes`, `rho`: the program's nodes and constant correlations.
     - `cache_path`: a JSON file of measured seconds keyed by program fingerprint, genome, device,
-      JAX version and XLA_FLAGS (None: no cache).
+      JAX version and XLA flags (None: no cache).
     - `runs`: timed runs per program (median; at least 5, after a warm-up that compiles).
     - `frame`: how a program is run for timing: `frame(program)` returns a zero-argument call
       (for a shader, `lambda f: lambda: render_planar(f, 480, 320)`: the whole tiled frame, as
@@ -91,7 +98,7 @@ class StaticTimer:
                 self.cache = json.load(f)
         dev = jax.devices()[0]
         self.context = (f"{_api.fingerprint(self.nodes)}|{dev.platform}:{dev.device_kind}|"
-                        f"{jax.__version__}|{_source_fingerprint()}|{os.environ.get('XLA_FLAGS', '')}")
+                        f"{jax.__version__}|{_source_fingerprint()}|{_code_flags()}")
         self.measured = 0
         self._programs: collections.OrderedDict[str, Callable] = collections.OrderedDict()
 
