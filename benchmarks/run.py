@@ -51,9 +51,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--time-budget", type=float, default=20.0,
                    help="the shown variant of ours: lowest error within this time relative to no AA")
     p.add_argument("--fresh", action="store_true", help="recompute scenes already finished, searches included")
-    p.add_argument("--xla-default-fusion", action="store_true",
-                   help="leave XLA:CPU's multi-output fusion off (XLA's default; records made "
-                        "before it was turned on, up to commit b2e23fd, ran so)")
+    p.add_argument("--multi-output-fusion", choices=("auto", "on", "off"), default="auto",
+                   help="XLA:CPU's multi-output fusion (smoothjax/_xla.py). auto: on with jax < "
+                        "0.11, where it speeds up MSAA too; off with newer jax, where it slows "
+                        "MSAA (msaa8 25 -> 56 ms on jax 0.12.1), so that the baseline is not "
+                        "handicapped. Records up to commit b2e23fd ran with it off")
     p.add_argument("--gpu-report", action="store_true",
                    help="1920 x 1080 frame times of no AA, MSAA 8 and 32 and frontier variants")
     return p
@@ -96,13 +98,21 @@ def _log(scene: str, index: int, total: int, start: float):
     return log
 
 
+def _wants_multi_output_fusion(choice: str) -> bool:
+    if choice != "auto":
+        return choice == "on"
+    import jax  # importing jax does not start its backends
+
+    return tuple(int(p) for p in jax.__version__.split(".")[:2]) < (0, 11)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.gpu_report:
         from ._gpu import gpu_report
 
         return gpu_report(args.out, args.scenes, *(args.size or (1920, 1080)))
-    if not args.xla_default_fusion:
+    if _wants_multi_output_fusion(args.multi_output_fusion):
         from smoothjax import enable_multi_output_fusion
 
         enable_multi_output_fusion()

@@ -9,6 +9,10 @@ of 2 s and ran in 260 ms instead of 15 ms (`python -m benchmarks.probe_compile
 checkerboard_ripples gaussian`, with and without the option). Plain supersampling gains less
 (about 1.3-1.8x), so the option also changes the comparison with MSAA.
 
+That is jax 0.10.2. With jax 0.12.1 the option still speeds up the analytic programs (the same
+frame: 216 -> 26 ms, compile 11 -> 1 s) but slows plain supersampling (msaa8 25 -> 56 ms,
+msaa32 139 -> 203 ms), so the benchmark turns it on only with jax < 0.11.
+
 XLA reads its flags once, when JAX creates its first backend, so the option has to be set
 before the first JAX computation of the process.
 """

@@ -5,6 +5,7 @@ import subprocess
 import sys
 import textwrap
 
+import jax
 import jax.numpy as jnp
 import pytest
 
@@ -49,11 +50,17 @@ def _fusions(mode: str) -> int:
     return int(out.stdout.split()[-1])
 
 
-def test_enabling_it_before_jax_starts_fuses_a_nodes_mean_and_variance_together():
-    """Without the option XLA:CPU splits this smoothed program into several loops (and computes
-    the sub-expressions they share in each); with it, one loop."""
-    assert _fusions("off") > 1
+def test_enabling_it_before_jax_starts_fuses_the_program_into_one_loop():
     assert _fusions("on") == 1
+
+
+@pytest.mark.skipif(tuple(int(p) for p in jax.__version__.split(".")[:2]) >= (0, 11),
+                    reason="the XLA of jax 0.11+ fuses this small program into one loop without "
+                           "the option too (it still splits whole scenes: see smoothjax/_xla.py)")
+def test_without_it_xla_splits_a_nodes_mean_and_variance_into_several_loops():
+    """Without the option XLA:CPU splits this smoothed program into several loops (and computes
+    the sub-expressions they share in each); the option is what makes it one."""
+    assert _fusions("off") > 1
 
 
 def test_enabling_it_too_late_warns_and_changes_nothing(monkeypatch):
@@ -79,3 +86,12 @@ def test_timings_are_cached_per_xla_code_flags(monkeypatch):
 
     assert context(OPTION) != context("")
     assert context(OPTION) == context(OPTION + " --xla_force_host_platform_device_count=4")
+
+
+@pytest.mark.parametrize("choice", ["on", "off", "auto"])
+def test_the_benchmark_turns_the_option_on_where_it_helps_msaa_too(choice):
+    from benchmarks.run import _wants_multi_output_fusion
+
+    newer = tuple(int(p) for p in jax.__version__.split(".")[:2]) >= (0, 11)
+    expected = {"on": True, "off": False, "auto": not newer}[choice]
+    assert _wants_multi_output_fusion(choice) is expected
