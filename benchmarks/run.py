@@ -54,7 +54,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--multi-output-fusion", choices=("auto", "on", "off"), default="auto",
                    help="XLA:CPU's multi-output fusion (smoothjax/_xla.py). auto: on with jax < "
                         "0.11, where it speeds up MSAA too; off with newer jax, where it slows "
-                        "MSAA (msaa8 25 -> 56 ms on jax 0.12.1), so that the baseline is not "
+                        "MSAA (msaa8 19-25 -> 47-56 ms on jax 0.12.1), so that the baseline is not "
                         "handicapped. Records up to commit b2e23fd ran with it off")
     p.add_argument("--gpu-report", action="store_true",
                    help="1920 x 1080 frame times of no AA, MSAA 8 and 32 and frontier variants")
