@@ -30,4 +30,7 @@ for label in sys.argv[2:]:
     t3 = time.perf_counter()
     for _ in range(3): jax.block_until_ready(compiled(*dyn))
     t4 = time.perf_counter()
-    print(f"{label:10s} lower {t1-t0:5.2f} compile {t2-t1:6.2f} run {(t4-t3)/3*1e3:7.1f} ms", flush=True)
+    optimised = compiled.as_text()
+    print(f"{label:10s} lower {t1-t0:5.2f} compile {t2-t1:6.2f} run {(t4-t3)/3*1e3:7.1f} ms  "
+          f"HLO lines {lowered.as_text(dialect='hlo').count(chr(10))} -> {optimised.count(chr(10))}, "
+          f"fusions {optimised.count(' fusion(')}", flush=True)

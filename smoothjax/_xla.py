@@ -4,8 +4,9 @@ XLA:CPU does not fuse multiple outputs into one loop by default. A smoothed prog
 elementwise graph (every node carries a mean and a variance, and most closed forms share
 sub-expressions between the two), so without multi-output fusion XLA duplicates each shared
 chain into every fusion that consumes it. On checkerboard_ripples (56 nodes, all Gaussian, one
-480x320 frame) that made the optimised HLO 8x larger than the program, compiled in 9 s instead
-of 2 s and ran in 260 ms instead of 15 ms (`python -m benchmarks.probe_compile
+480x320 frame) the 3800-line program became 49723 optimised HLO lines in 177 fusions (4442
+lines, 15 fusions with the option), compiled in 9-10 s instead of 2 s and ran in 240-275 ms
+instead of 15-22 ms (`python -m benchmarks.probe_compile
 checkerboard_ripples gaussian`, with and without the option). Plain supersampling gains less
 (about 1.3-1.8x), so the option also changes the comparison with MSAA.
 
@@ -32,7 +33,7 @@ def _backends_initialized() -> bool:
         from jax._src import xla_bridge
     except ImportError:  # pragma: no cover - a JAX without the module: assume it is too late
         return True
-    return bool(getattr(xla_bridge, "_backends", {True: None}))
+    return bool(getattr(xla_bridge, "_backends", True))  # no such attribute: assume started
 
 
 def with_multi_output_fusion(flags: str) -> str:
