@@ -27,7 +27,7 @@ class Budget:
     - `denoise`: Monte Carlo frontier points given denoised variants (D11) at strengths
       `denoise_hs`.
     - `calibration`: the uniform programs timed to fit the cost model (None: every family and
-      MSAA 2 to 32).
+      MSAA 2 to 32); `mixed_calibration`: random mixed programs timed with them.
     - `timing_runs`: timed runs per program (median, D13).
     """
 
@@ -41,6 +41,7 @@ class Budget:
     denoise: int
     denoise_hs: tuple[float, ...]
     calibration: tuple[str, ...] | None = None
+    mixed_calibration: int = 6
     timing_runs: int = 5
 
     def as_dict(self) -> dict[str, Any]:
@@ -55,7 +56,7 @@ BUDGETS = {
         "smoke", GeneticConfig(population=6, generations=2, restarts=1),
         GeneticConfig(population=4, generations=1, restarts=1),
         training_points=256, validate=3, adjust=1, adjust_steps=6, denoise=1,
-        denoise_hs=(10.0,), calibration=("gaussian", "box", "msaa2", "msaa8"),
+        denoise_hs=(10.0,), calibration=("gaussian", "box", "msaa2", "msaa8"), mixed_calibration=2,
     ),
     "quick": Budget(
         "quick", GeneticConfig(population=32, generations=6, restarts=1),
@@ -64,6 +65,7 @@ BUDGETS = {
         denoise_hs=(10.0,),
         calibration=("gaussian", "box", "tent", "delta", "none", "dorn", "quadrature", "msaa2",
                      "msaa8", "msaa32"),
+        mixed_calibration=4,
     ),
     "paper": Budget(
         "paper", GeneticConfig(population=40, generations=20, restarts=3),

@@ -137,7 +137,7 @@ def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant]):
         loss=clipped_rmse, time_args=(gx, gy, jnp.zeros_like(gx)), key=KEY,
         cache_dir=cache / f"{bench.name}-{bench.width}x{bench.height}",
         timing_runs=bench.budget.timing_runs, frame=bench.frame,
-        calibration=bench.budget.calibration,
+        calibration=bench.budget.calibration, mixed_calibration=bench.budget.mixed_calibration,
         # no AA and MSAA were just timed on this frame: the cost model's calibration reuses them
         measured={("plain" if v.method == "no AA" else v.label): v.ms / 1e3 for v in measured},
     )
@@ -291,7 +291,8 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
             "individuals": int(len(result.errors)), "shares": result.shares,
             "phases_s": result.phases_s,
             "cost_model": result.validation and {
-                k: result.validation[k] for k in ("count", "spearman", "median_relative_error")},
+                k: result.validation[k] for k in ("count", "spearman", "median_relative_error",
+                                                  "measured_s", "predicted_s")},
             "training_frontier": [p.as_dict() | {"policy": None} for p in result.frontier],
         },
         **stats,

@@ -90,6 +90,34 @@ class NodeCosts:
         return np.stack([np.where(genome[..., 0] == f, per_node, 0.0).sum(axis=-1)
                          for f in range(len(FAMILIES))], axis=-1)
 
+    def mc_boundaries(self, genome: Any) -> np.ndarray:
+        """Where each genome's Monte Carlo nodes meet the rest of the program: `(..., 2)` of
+        (inputs drawn afresh, reductions to (mean, variance)), each weighted by the node's
+        sample count. A Monte Carlo node draws fresh samples of an input unless it comes from a
+        Monte Carlo node with the same count (a node with no node input draws the program's
+        inputs), and reduces its samples unless every consumer is in its group. The priced
+        table has neither: it is traced on uniform programs, where XLA drops the draws and
+        reductions that a group's interior nodes trace but do not use."""
+        genome = np.asarray(genome)
+        family, count = genome[..., 0], genome[..., 2]
+        in_mc = family == FAMILIES.index("mc")
+        n = np.where(in_mc, np.asarray(SAMPLE_COUNTS)[count], 0)
+        fresh = np.zeros(genome.shape[:-2])
+        reduce = np.zeros(genome.shape[:-2])
+        consumers: dict[int, list[int]] = {node.index: [] for node in self.nodes}
+        for node in self.nodes:
+            for j in node.inputs:
+                consumers[j].append(node.index)
+        for node in self.nodes:
+            i = node.index
+            for j in node.inputs or (None,):
+                shared = False if j is None else in_mc[..., j] & (count[..., j] == count[..., i])
+                fresh = fresh + n[..., i] * ~np.asarray(shared)
+            grouped = [in_mc[..., k] & (count[..., k] == count[..., i]) for k in consumers[i]]
+            inside = np.all(grouped, axis=0) if grouped else np.zeros(genome.shape[:-2], bool)
+            reduce = reduce + n[..., i] * ~inside
+        return np.stack([fresh, reduce], axis=-1)
+
     def summary(self) -> list[dict[str, Any]]:
         """One row per node: its primitive and the cost of each family (count 8 for mc)."""
         rows = []

@@ -31,9 +31,13 @@ TRAIN = (jnp.linspace(0.0, 6.0, 256),)
 TIME = (jnp.linspace(0.0, 6.0, 4096),)
 
 
+MIXED_CALIBRATION = 2
+
+
 def make_setup(cache_dir):
     return prepare(shader, 0.3, TRAIN, time_args=TIME, cache_dir=cache_dir, families=FAMILIES,
-                   ground_truth_samples=256, calibration=("gaussian", "box", "msaa2", "msaa8"))
+                   ground_truth_samples=256, calibration=("gaussian", "box", "msaa2", "msaa8"),
+                   mixed_calibration=MIXED_CALIBRATION)
 
 
 def summary(result):

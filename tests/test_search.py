@@ -275,6 +275,82 @@ def test_cost_model_fits_one_slope_per_family():
     assert model.family_slopes[box] == pytest.approx(model.slope)
 
 
+def _fan_costs():
+    """NodeCosts of e = exp(x); sin(e) * cos(e): nodes exp (0), sin (1) and cos (2) of e, mul (3)."""
+    import jax.numpy as jnp
+
+    def f(x):
+        e = jnp.exp(x)
+        return jnp.sin(e) * jnp.cos(e)
+
+    costs = smoothjax.node_costs(f, np.ones(4, np.float32), sigma=0.5)
+    assert [(n.primitive, n.inputs) for n in costs.nodes] == [
+        ("exp", ()), ("sin", (0,)), ("cos", (0,)), ("mul", (1, 2))]
+    return costs
+
+
+def _genome(*genes):
+    return np.array([[smoothjax.FAMILIES.index(f), 0, c] for f, c in genes], np.int32)
+
+
+@pytest.mark.parametrize("genes, fresh, reduce", [
+    # (family, count index: 1 is 4 samples, 3 is 16) of exp, sin, cos, mul
+    ([("mc", 1)] * 4, 4, 4),  # one group (MSAA 4): draws x, reduces the product
+    ([("gaussian", 0), ("mc", 1), ("mc", 1), ("mc", 1)], 8, 4),  # sin and cos draw e afresh
+    ([("mc", 1), ("mc", 1), ("mc", 3), ("gaussian", 0)], 4 + 16, 4 + 4 + 16),  # counts differ at cos
+    ([("gaussian", 0), ("delta", 0), ("none", 0), ("box", 0)], 0, 0),
+])
+def test_mc_boundaries_count_draws_and_reductions(genes, fresh, reduce):
+    costs = _fan_costs()
+    genome = _genome(*genes)
+    assert costs.mc_boundaries(genome).tolist() == [fresh, reduce]
+    assert costs.mc_boundaries(np.stack([genome, genome])).tolist() == [[fresh, reduce]] * 2
+
+
+def test_cost_model_fits_mc_boundaries():
+    """Timings that charge each Monte Carlo boundary on top of the family slopes are fitted
+    exactly once the calibration has mixed programs; the presets alone cannot tell the two
+    apart and mispredict a mixed program."""
+    from smoothjax.search import CostModel
+
+    costs = _fan_costs()
+    fams = smoothjax.FAMILIES
+    true_slopes = np.zeros(len(fams))
+    true_slopes[[fams.index("gaussian"), fams.index("mc"), fams.index("box")]] = [2e-4, 1e-4, 3e-4]
+
+    def seconds(genome):
+        fresh, reduce = costs.mc_boundaries(genome)
+        return float(1e-3 + costs.by_family(genome) @ true_slopes + 4e-3 * fresh + 1e-3 * reduce)
+
+    g, b = ("gaussian", 0), ("box", 0)
+    presets = [_genome(*[p] * 4) for p in [g, b, ("mc", 0), ("mc", 2), ("mc", 4)]]
+    mixed = [_genome(g, ("mc", 1), ("mc", 1), ("mc", 1)), _genome(("mc", 1), ("mc", 1), ("mc", 3), g),
+             _genome(b, ("mc", 3), g, ("mc", 0)), _genome(("mc", 2), b, b, g)]
+    probe = _genome(("mc", 2), b, ("mc", 1), ("mc", 1))
+    model = CostModel.fit(costs, 1e-3, presets + mixed, [seconds(x) for x in presets + mixed])
+    assert model.seconds(probe[None])[0] == pytest.approx(seconds(probe), rel=1e-6)
+    assert model.boundary_slopes.tolist() == pytest.approx([4e-3, 1e-3], rel=1e-6)
+    presets_only = CostModel.fit(costs, 1e-3, presets, [seconds(x) for x in presets])
+    assert abs(presets_only.seconds(probe[None])[0] / seconds(probe) - 1) > 0.05
+
+
+def test_prepare_calibrates_on_mixed_programs(setup):
+    """The setup's cost model is fitted to the presets and `mixed_calibration` random mixed
+    programs (the same ones every run), all timed for real."""
+    from smoothjax.search._genetic import mixed_genomes
+
+    presets = 4  # search_job's calibration
+    mixed = setup.cost_model.fit_genomes[presets:]
+    assert len(mixed) == search_job.MIXED_CALIBRATION
+    again = mixed_genomes(Operators(setup.nodes, GeneticConfig(families=setup.families)), len(mixed),
+                          np.random.default_rng(smoothjax.search._search.MIXED_CALIBRATION_SEED))
+    assert all(np.array_equal(a, b) for a, b in zip(mixed, again))
+    assert all(len(set(g[:, 0].tolist())) > 1 and np.all(np.asarray(smoothjax.SAMPLE_COUNTS)[g[:, 2]] <= 8)
+               for g in mixed)
+    assert all(setup.timer.cached_seconds(g) == s
+               for g, s in zip(setup.cost_model.fit_genomes, setup.cost_model.fit_seconds))
+
+
 def test_retimed_frontier_is_all_measured(setup):
     """With retiming, every point of the final frontier has a real time (the model is refitted
     to the measured times between rounds) and the validation reports its genomes."""

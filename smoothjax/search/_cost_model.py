@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import _api
 from .._cost import NodeCosts
-from .._policy import Policy, write_json_atomic
+from .._policy import FAMILIES, Policy, write_json_atomic
 
 
 #: Smoothed programs a `StaticTimer` keeps (with their compilations) for reuse.
@@ -48,15 +48,21 @@ def spearman(a: Sequence[float], b: Sequence[float]) -> float:
     return float((ra * rb).sum() / den) if den > 0 else 0.0
 
 
+def source_fingerprint(files: dict[str, bytes]) -> str:
+    """The fingerprint of smoothjax source files (path relative to the package -> contents)
+    that cached timings are keyed by."""
+    digest = hashlib.sha256()
+    for path in sorted(files, key=pathlib.PurePosixPath):
+        digest.update(path.encode() + files[path])
+    return digest.hexdigest()[:16]
+
+
 @functools.lru_cache(maxsize=1)
 def _source_fingerprint() -> str:
-    """A hash of smoothjax's own source: a cached timing is only valid for the code that was
-    timed (a change to any rule changes the compiled programs)."""
+    """This smoothjax's fingerprint: a cached timing is only valid for the code that was timed
+    (a change to any rule changes the compiled programs)."""
     root = pathlib.Path(__file__).resolve().parent.parent
-    digest = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        digest.update(path.relative_to(root).as_posix().encode() + path.read_bytes())
-    return digest.hexdigest()[:16]
+    return source_fingerprint({p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*.py")})
 
 
 def _code_flags() -> str:
@@ -77,6 +83,8 @@ class StaticTimer:
     - `cache_path`: a JSON file of measured seconds keyed by program fingerprint, genome, device,
       JAX version and XLA flags (None: no cache).
     - `runs`: timed runs per program (median; at least 5, after a warm-up that compiles).
+    - `source`: the `source_fingerprint` of the smoothjax that made the cached timings to use
+      (default this one's; another only to read the timings of earlier code).
     - `frame`: how a program is run for timing: `frame(program)` returns a zero-argument call
       (for a shader, `lambda f: lambda: render_planar(f, 480, 320)`: the whole tiled frame, as
       the benchmark's other renders are timed). Default: `jax.jit(program)(*time_args)`.
@@ -84,7 +92,8 @@ class StaticTimer:
 
     def __init__(self, fun, sigma, argnums, time_args, nodes, *, rho=None, key=None,
                  cache_path: str | os.PathLike | None = None, runs: int = 5,
-                 frame: Callable[[Callable], Callable[[], Any]] | None = None):
+                 frame: Callable[[Callable], Callable[[], Any]] | None = None,
+                 source: str | None = None):
         self.fun, self.sigma, self.argnums, self.key = fun, sigma, argnums, key
         self.time_args = tuple(time_args)
         self.nodes = list(nodes)
@@ -98,7 +107,7 @@ class StaticTimer:
                 self.cache = json.load(f)
         dev = jax.devices()[0]
         self.context = (f"{_api.fingerprint(self.nodes)}|{dev.platform}:{dev.device_kind}|"
-                        f"{jax.__version__}|{_source_fingerprint()}|{_code_flags()}")
+                        f"{jax.__version__}|{source or _source_fingerprint()}|{_code_flags()}")
         self.measured = 0
         self._programs: collections.OrderedDict[str, Callable] = collections.OrderedDict()
 
@@ -109,6 +118,10 @@ class StaticTimer:
     def _key(self, genome: np.ndarray | None) -> str:
         body = b"plain" if genome is None else np.ascontiguousarray(genome, np.int32).tobytes()
         return hashlib.sha256(self.context.encode() + body).hexdigest()[:24]
+
+    def cached_seconds(self, genome: np.ndarray | None) -> float | None:
+        """The time cached for `genome` (None: the unsmoothed program), or None; times nothing."""
+        return self.cache.get(self._key(genome))
 
     def plain_seconds(self) -> float:
         """The unsmoothed program (no antialiasing) on the timing input."""
@@ -153,42 +166,56 @@ class StaticTimer:
         return timing.median_s
 
 
-def _fit_families(costs: NodeCosts, genomes, seconds, fallback_slope: float):
-    """Least squares of seconds on [1, ops_f for every family the calibration timed], with
+def _regressors(costs: NodeCosts, genomes: Any) -> np.ndarray:
+    """A genome's regressors: priced operations per family, then its Monte Carlo group
+    boundaries (`NodeCosts.mc_boundaries`)."""
+    genomes = np.asarray(genomes)
+    return np.concatenate([costs.by_family(genomes), costs.mc_boundaries(genomes)], axis=-1)
+
+
+def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
+    """Least squares of seconds on [1, every regressor some calibration genome has], with
     non-negative slopes (a negative slope is dropped and the rest refitted); families without
-    operations in any calibration genome get `fallback_slope`. Returns (intercept, slopes), or
-    (0, None) with fewer calibration points than unknowns."""
-    ops = costs.by_family(np.stack(genomes))
-    active = [f for f in range(ops.shape[1]) if np.any(ops[:, f] > 0)]
+    operations in any calibration genome get `fallback_slope`, absent boundaries 0. Returns
+    (intercept, family slopes, boundary slopes), or (0, None, None) with fewer calibration
+    points than unknowns."""
+    x = _regressors(costs, np.stack(genomes))
+    families = len(FAMILIES)
+    active = [f for f in range(x.shape[1]) if np.any(x[:, f] > 0)]
     if len(genomes) < len(active) + 1:
-        return 0.0, None
-    slopes = np.full(ops.shape[1], fallback_slope)
+        return 0.0, None, None
+    slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(x.shape[1] - families)])
     y = np.asarray(seconds, float)
     while True:
-        design = np.column_stack([np.ones(len(genomes))] + [ops[:, f] for f in active])
+        design = np.column_stack([np.ones(len(genomes))] + [x[:, f] for f in active])
         coef = np.linalg.lstsq(design, y, rcond=None)[0]
         negative = [f for f, c in zip(active, coef[1:]) if c < 0]
         if not negative:
             break
-        for f in negative:
-            slopes[f] = 0.0
+        slopes[negative] = 0.0
         active = [f for f in active if f not in negative]
     slopes[active] = coef[1:]
-    return float(coef[0]), slopes
+    return float(coef[0]), slopes[:families], slopes[families:]
 
 
 @dataclasses.dataclass
 class CostModel:
-    """seconds(genome) = intercept + sum over families f of slope_f * ops_f(genome), fitted to
-    real timings; ops_f are the priced operations of the genome's nodes in family f.
+    """seconds(genome) = intercept + sum over families f of slope_f * ops_f(genome) + the
+    slopes of its Monte Carlo boundaries times their counts, fitted to real timings; ops_f are
+    the priced operations of the genome's nodes in family f.
 
     One slope per family corrects the operation prices family by family (a Monte Carlo sample
     and an erfc are not priced right relative to each other by any fixed table); a family the
-    calibration did not time gets the slope of one line through all calibration points.
+    calibration did not time gets the slope of one line through all calibration points. The
+    boundaries (`NodeCosts.mc_boundaries`: fresh draws and reductions where a Monte Carlo
+    group meets other families) are what mixed programs cost beyond their nodes' table
+    prices; uniform presets hardly have any, so a calibration that is to fit them includes a
+    few mixed programs (`prepare(mixed_calibration=...)`).
 
     - `costs`: the per-node, per-family operation table.
     - `intercept`, `slope`: the line through all calibration points (seconds against priced
-      operations); `family_slopes`: the per-family slopes (None: `slope` for every family).
+      operations); `family_slopes`, `boundary_slopes`, `family_intercept`: the fit per family
+      and boundary (None: `slope` for every family and no boundary term).
     - `plain_seconds`: the no-antialiasing program's measured time (times are reported relative
       to it).
     - `fit_genomes`, `fit_seconds`: the calibration measurements.
@@ -202,12 +229,13 @@ class CostModel:
     fit_seconds: list = dataclasses.field(default_factory=list)
     family_slopes: np.ndarray | None = None
     family_intercept: float = 0.0
+    boundary_slopes: np.ndarray | None = None
 
     def seconds(self, genomes: Any) -> np.ndarray:
         if self.family_slopes is None:
             return np.maximum(self.intercept + self.slope * self.costs.of(genomes), 1e-6)
-        ops = self.costs.by_family(genomes)
-        return np.maximum(self.family_intercept + ops @ self.family_slopes, 1e-6)
+        slopes = np.concatenate([self.family_slopes, self.boundary_slopes])
+        return np.maximum(self.family_intercept + _regressors(self.costs, genomes) @ slopes, 1e-6)
 
     def relative(self, genomes: Any) -> np.ndarray:
         return self.seconds(genomes) / self.plain_seconds
@@ -222,15 +250,15 @@ class CostModel:
     def fit(cls, costs: NodeCosts, plain_seconds: float, genomes: Sequence[np.ndarray],
             seconds: Sequence[float]) -> "CostModel":
         """The model fitted to measured `seconds` of `genomes` (no timing): the global line
-        (least squares, slope kept positive) and the per-family slopes."""
+        (least squares, slope kept positive) and the per-family and boundary slopes."""
         seconds = [float(x) for x in seconds]
         ops = costs.of(np.stack(genomes))
         slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
-        family_intercept, family_slopes = _fit_families(costs, genomes, seconds, slope)
+        family_intercept, family_slopes, boundary_slopes = _fit_regressors(costs, genomes, seconds, slope)
         return cls(costs, float(intercept), float(slope), plain_seconds, list(genomes), seconds,
-                   family_slopes, family_intercept)
+                   family_slopes, family_intercept, boundary_slopes)
 
     def refit(self, genomes: Sequence[np.ndarray], seconds: Sequence[float]) -> "CostModel":
         """The model fitted to its calibration plus more measured genomes (for example the

@@ -139,6 +139,19 @@ class Operators:
         return self.guess_list[int(rng.integers(len(self.guess_list)))]
 
 
+def mixed_genomes(ops: Operators, count: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """`count` genomes with a random gene on every node and Monte Carlo counts of at most 8
+    (quick to time): calibration programs for a cost model, full of the Monte Carlo group
+    boundaries that uniform presets lack."""
+    cheap = SAMPLE_COUNTS.index(8) + 1
+    genomes = []
+    for _ in range(count):
+        genome = np.stack([ops.random_gene(i, rng) for i in range(ops.num_nodes)])
+        genome[:, 2] = rng.integers(cheap, size=ops.num_nodes)
+        genomes.append(genome)
+    return genomes
+
+
 def tournament(ranks: np.ndarray, size: int, rng: np.random.Generator) -> int:
     """The best-ranked of `size` individuals drawn without replacement."""
     picks = rng.choice(len(ranks), size=min(size, len(ranks)), replace=False)

@@ -31,10 +31,14 @@ from ._genetic import (
     genome_key,
     initial_guesses,
     initial_population,
+    mixed_genomes,
     next_generation,
 )
 from ._pareto import frontier_indices, pareto_ranks
 from ._progress import Progress
+
+#: Seed of the random mixed programs a cost model is calibrated on (the same for every run).
+MIXED_CALIBRATION_SEED = 2018
 
 
 @dataclasses.dataclass
@@ -114,6 +118,7 @@ def prepare(
     calibrate_rho: bool = True,
     devices: Sequence[Any] | None = None,
     calibration: Sequence[str] | None = None,
+    mixed_calibration: int = 6,
     timing_runs: int = 5,
     frame: Callable[[Callable], Callable[[], Any]] | None = None,
     measured: dict[str, float] | None = None,
@@ -134,6 +139,8 @@ def prepare(
     - `devices`: the devices to shard populations over (default all).
     - `calibration`: the uniform presets timed to fit the cost model (default every allowed
       family and MSAA 2 to 32).
+    - `mixed_calibration`: how many random mixed programs (a random gene on every node) are
+      timed with them, so that the model can price what mixing costs (`CostModel`).
     - `timing_runs`: timed runs per program (median).
     - `frame`: how programs are run for timing (see `StaticTimer`; default: jitted on
       `time_args`).
@@ -169,7 +176,9 @@ def prepare(
     _record_measured(timer, dict(zip(labels, guesses)), measured or {})
     if calibration is not None:
         guesses = [g for g, label in zip(guesses, labels) if label in calibration]
-    model = CostModel.calibrate(costs, timer, guesses)
+    mixed = mixed_genomes(Operators(nodes, GeneticConfig(families=families)), mixed_calibration,
+                          np.random.default_rng(MIXED_CALIBRATION_SEED))
+    model = CostModel.calibrate(costs, timer, guesses + mixed)
     return Setup(
         fun, sigma, argnums, nodes, rho, evaluator, timer, model, families, key, train_args,
         target, loss, devices, time.perf_counter() - start,

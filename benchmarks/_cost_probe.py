@@ -1,0 +1,152 @@
+"""The cost-model probe's work (see `benchmarks/probe_cost_model.py`, which sets the XLA flags
+before this module is imported)."""
+import io
+import json
+import subprocess
+import tarfile
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax._src.interpreters import partial_eval as pe  # dce_jaxpr: no public equivalent
+from scipy.optimize import nnls
+
+import smoothjax
+from smoothjax import _cost
+from smoothjax.render import pixel_grid
+from smoothjax.scenes import get_scene
+from smoothjax.search import CostModel, StaticTimer, spearman
+from smoothjax.search._cost_model import source_fingerprint
+from smoothjax.search._genetic import initial_guesses
+
+from ._scene import KEY, SIGMA_PX
+
+EXTRA = 6  # timed mixed individuals added to the presets in the split fits
+SPLITS = 20
+
+
+def commit_source(commit: str) -> str:
+    """The `source_fingerprint` of smoothjax at a git commit of this repository."""
+    archive = subprocess.run(["git", "archive", commit, "smoothjax"], capture_output=True, check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        return source_fingerprint({m.name[len("smoothjax/"):]: tar.extractfile(m).read()
+                                   for m in tar.getmembers() if m.isfile() and m.name.endswith(".py")})
+
+
+def _measured(name, width, height, out, budget, source):
+    """The scene's node costs, no-AA time and its timed programs as (group, genome, seconds):
+    the calibration presets and the validation picks as the search had them (a pick may repeat
+    a preset), then every other evaluated individual with a cached time, once."""
+    scene = get_scene(name, width=width, height=height)
+    gx, gy = pixel_grid(width, height)
+    head = (gx[:64], gy[:64], jnp.zeros_like(gx)[:64])
+    costs = smoothjax.node_costs(scene.fn, *head, sigma=(SIGMA_PX, SIGMA_PX), argnums=(0, 1))
+    nodes = list(costs.nodes)
+    cache = out / "cache" / f"{name}-{width}x{height}" / f"timings-{smoothjax.fingerprint(nodes)}.json"
+    timer = StaticTimer(scene.fn, SIGMA_PX, (0, 1), head, nodes, cache_path=cache, source=source)
+    plain = timer.cached_seconds(None)
+    if plain is None:
+        raise SystemExit(f"no timings of this code in {cache}: give the --commit that made them "
+                         "and the same JAX and XLA flags")
+    evaluated = np.asarray(np.load(out / "cache" / f"{name}-{width}x{height}-ours.npz")["genomes"], np.int32)
+    picks = np.random.default_rng(budget.search.seed + 1000).choice(
+        len(evaluated), size=min(budget.validate, len(evaluated)), replace=False)
+    guesses, _, _ = initial_guesses(len(nodes), budget.search)
+    rows = [(group, np.asarray(g, np.int32), timer.cached_seconds(g))
+            for group, genomes in (("calibration", guesses), ("validation", evaluated[picks]))
+            for g in genomes]
+    seen = {g.tobytes() for _, g, _ in rows}
+    rows += [("other", g, timer.cached_seconds(g)) for g in np.unique(evaluated, axis=0)
+             if g.tobytes() not in seen and timer.cached_seconds(g) is not None]
+    return scene, costs, plain, [r for r in rows if r[2] is not None]
+
+
+def _nonnegative_fit(x, y, fit):
+    """Least squares with an intercept and non-negative slopes on the rows `fit`; predictions
+    for every row."""
+    design = np.hstack([np.ones((len(x), 1)), x])
+    scale = design[fit].max(0) + 1e-12
+    coef, _ = nnls(design[fit] / scale, y[fit])
+    return design @ (coef / scale)
+
+
+def _leave_one_out(x, y, rows):
+    """Each row of `rows` predicted by the fit to every other measured program."""
+    predicted = []
+    for i in np.flatnonzero(rows):
+        others = np.ones(len(y), bool)
+        others[i] = False
+        predicted.append(_nonnegative_fit(x, y, others)[i])
+    return np.asarray(predicted)
+
+
+def _splits(cal, val, rng):
+    """(fit rows, held-out rows): the presets plus EXTRA random validation rows, the rest."""
+    for _ in range(SPLITS):
+        chosen = rng.choice(np.flatnonzero(val), size=EXTRA, replace=False)
+        fit, held = cal.copy(), val.copy()
+        fit[chosen], held[chosen] = True, False
+        yield fit, held
+
+
+def _traced_ops(scene, costs, genomes):
+    gx, gy = pixel_grid(480, 320)
+    head = (gx[:64], gy[:64], jnp.zeros_like(gx)[:64])
+    out = []
+    for g in genomes:
+        policy = smoothjax.Policy.from_genome(list(costs.nodes), g)
+        f = smoothjax.smooth(scene.fn, (SIGMA_PX, SIGMA_PX), argnums=(0, 1), policy=policy, key=KEY)
+        jaxpr = jax.make_jaxpr(f)(*head).jaxpr
+        live, _ = pe.dce_jaxpr(jaxpr, [True] * len(jaxpr.outvars))
+        out.append([sum(_attributed(j).values()) for j in (jaxpr, live)])
+    return np.asarray(out)
+
+
+def _attributed(jaxpr):
+    priced = {}
+    _cost.attribute(jaxpr, None, priced)
+    return priced
+
+
+def report(name: str, out, budget, trace: bool, source: str | None) -> None:
+    """Print the Spearman correlations of the module docstring of `probe_cost_model`."""
+    scene, costs, plain, rows = _measured(name, 480, 320, out, budget, source)
+    groups = np.array([r[0] for r in rows])
+    genomes = np.stack([r[1] for r in rows])
+    seconds = np.array([r[2] for r in rows])
+    cal, val = groups == "calibration", groups == "validation"
+    print(f"{name}: {cal.sum()} presets, {val.sum()} validation and {(~cal & ~val).sum()} other "
+          f"timed programs; validation times {seconds[val].min() / plain:.1f}x-"
+          f"{seconds[val].max() / plain:.1f}x no AA")
+    record = out / "scenes" / f"{name}.json"
+    if record.exists():
+        label = "the report's figure (the search's model)"
+        print(f"  {label:50s} Spearman "
+              f"{json.loads(record.read_text())['search']['cost_model']['spearman']:.3f}")
+    on_validation = {"priced operations, table": costs.of(genomes[val])}
+    if trace:
+        traced = _traced_ops(scene, costs, genomes[val])
+        on_validation["priced operations, own jaxpr"] = traced[:, 0]
+        on_validation["priced operations, own jaxpr after DCE"] = traced[:, 1]
+    regressors = {"per family": costs.by_family(genomes),
+                  "per family + mc boundaries": np.hstack([costs.by_family(genomes),
+                                                           costs.mc_boundaries(genomes)])}
+    for label, x in regressors.items():
+        on_validation[f"{label}, fitted to the presets"] = _nonnegative_fit(x, seconds, cal)[val]
+        on_validation[f"{label}, leave one out"] = _leave_one_out(x, seconds, val)
+    for label, predicted in on_validation.items():
+        print(f"  {label:50s} Spearman {spearman(predicted, seconds[val]):.3f}")
+    print(f"  fitted to the presets and {EXTRA} validation programs, on the other "
+          f"{val.sum() - EXTRA} (mean of {SPLITS} random draws):")
+    draws = {"per family, presets only": [], "per family": [], "per family + mc boundaries": [],
+             "this code's CostModel": []}
+    for fit, held in _splits(cal, val, np.random.default_rng(0)):
+        draws["per family, presets only"].append(
+            spearman(_nonnegative_fit(regressors["per family"], seconds, cal)[held], seconds[held]))
+        for label in ("per family", "per family + mc boundaries"):
+            predicted = _nonnegative_fit(regressors[label], seconds, fit)[held]
+            draws[label].append(spearman(predicted, seconds[held]))
+        model = CostModel.fit(costs, plain, list(genomes[fit]), list(seconds[fit]))
+        draws["this code's CostModel"].append(spearman(model.seconds(genomes[held]), seconds[held]))
+    for label, values in draws.items():
+        print(f"  {label:50s} Spearman {np.mean(values):.3f}")

@@ -1,0 +1,48 @@
+"""Probe: where the cost model's rank correlation is lost, for a scene the benchmark has searched.
+
+Reads the timings the search measured (the timer's cache: the calibration presets, the
+validation's random individuals and the frontier) and the search's checkpoint, so it times
+nothing. The cache is keyed by the code, JAX and XLA flags that made the timings: give the
+commit of the run (its record's `made.commit`) and use the same JAX and flags. Prints the
+Spearman correlation with the measured times, on the validation individuals, of
+- the report's figure (the search's model);
+- the priced operations alone (no fit), from the per-node table and, with `--trace`, from each
+  program's own jaxpr before and after dead-code elimination (about a second per program);
+- least-squares fits with non-negative slopes, per family (the search's regressors) and with
+  the Monte Carlo boundaries (`NodeCosts.mc_boundaries`) added: fitted to the presets alone,
+  and to every other timed program (leave one out);
+- fits to the presets plus 6 of the validation programs, on the other 24 (what calibrating on
+  a few mixed programs, `prepare(mixed_calibration=6)`, is expected to give).
+
+    python -m benchmarks.probe_cost_model checkerboard_bumps --commit 846d70b
+"""
+import argparse
+from pathlib import Path
+
+from ._budget import BUDGETS
+from .run import _wants_multi_output_fusion
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("scene")
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/paper"))
+    parser.add_argument("--budget", default="paper", choices=sorted(BUDGETS))
+    parser.add_argument("--trace", action="store_true", help="also price each program's own jaxpr")
+    parser.add_argument("--commit", help="the commit whose smoothjax made the timings (default: "
+                        "this checkout's code)")
+    parser.add_argument("--multi-output-fusion", choices=("auto", "on", "off"), default="auto",
+                        help="as the benchmark run that made the timings")
+    args = parser.parse_args(argv)
+    if _wants_multi_output_fusion(args.multi_output_fusion):
+        from smoothjax import enable_multi_output_fusion
+
+        enable_multi_output_fusion()
+    from ._cost_probe import commit_source, report
+
+    report(args.scene, args.out, BUDGETS[args.budget], args.trace,
+           commit_source(args.commit) if args.commit else None)
+
+
+if __name__ == "__main__":
+    main()
