@@ -58,7 +58,7 @@ def _measured(name, width, height, out, budget, source):
     seen = {g.tobytes() for _, g, _ in rows}
     rows += [("other", g, timer.cached_seconds(g)) for g in np.unique(evaluated, axis=0)
              if g.tobytes() not in seen and timer.cached_seconds(g) is not None]
-    return scene, costs, plain, [r for r in rows if r[2] is not None]
+    return scene, head, costs, plain, [r for r in rows if r[2] is not None]
 
 
 def _nonnegative_fit(x, y, fit):
@@ -89,9 +89,7 @@ def _splits(cal, val, rng):
         yield fit, held
 
 
-def _traced_ops(scene, costs, genomes):
-    gx, gy = pixel_grid(480, 320)
-    head = (gx[:64], gy[:64], jnp.zeros_like(gx)[:64])
+def _traced_ops(scene, costs, genomes, head):
     out = []
     for g in genomes:
         policy = smoothjax.Policy.from_genome(list(costs.nodes), g)
@@ -110,7 +108,7 @@ def _attributed(jaxpr):
 
 def report(name: str, out, budget, trace: bool, source: str | None) -> None:
     """Print the Spearman correlations of the module docstring of `probe_cost_model`."""
-    scene, costs, plain, rows = _measured(name, 480, 320, out, budget, source)
+    scene, head, costs, plain, rows = _measured(name, 480, 320, out, budget, source)
     groups = np.array([r[0] for r in rows])
     genomes = np.stack([r[1] for r in rows])
     seconds = np.array([r[2] for r in rows])
@@ -125,7 +123,7 @@ def report(name: str, out, budget, trace: bool, source: str | None) -> None:
               f"{json.loads(record.read_text())['search']['cost_model']['spearman']:.3f}")
     on_validation = {"priced operations, table": costs.of(genomes[val])}
     if trace:
-        traced = _traced_ops(scene, costs, genomes[val])
+        traced = _traced_ops(scene, costs, genomes[val], head)
         on_validation["priced operations, own jaxpr"] = traced[:, 0]
         on_validation["priced operations, own jaxpr after DCE"] = traced[:, 1]
     regressors = {"per family": costs.by_family(genomes),

@@ -11,6 +11,7 @@ log are vectorised, ...). The search's cost model is this table, calibrated on r
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
 from typing import Any, Callable, Sequence
 
@@ -90,6 +91,15 @@ class NodeCosts:
         return np.stack([np.where(genome[..., 0] == f, per_node, 0.0).sum(axis=-1)
                          for f in range(len(FAMILIES))], axis=-1)
 
+    @functools.cached_property
+    def _consumers(self) -> dict[int, list[int]]:
+        """The nodes each node feeds (the inverse of `NodeInfo.inputs`)."""
+        consumers: dict[int, list[int]] = {node.index: [] for node in self.nodes}
+        for node in self.nodes:
+            for j in node.inputs:
+                consumers[j].append(node.index)
+        return consumers
+
     def mc_boundaries(self, genome: Any) -> np.ndarray:
         """Where each genome's Monte Carlo nodes meet the rest of the program: `(..., 2)` of
         (inputs drawn afresh, reductions to (mean, variance)), each weighted by the node's
@@ -104,16 +114,12 @@ class NodeCosts:
         n = np.where(in_mc, np.asarray(SAMPLE_COUNTS)[count], 0)
         fresh = np.zeros(genome.shape[:-2])
         reduce = np.zeros(genome.shape[:-2])
-        consumers: dict[int, list[int]] = {node.index: [] for node in self.nodes}
-        for node in self.nodes:
-            for j in node.inputs:
-                consumers[j].append(node.index)
         for node in self.nodes:
             i = node.index
             for j in node.inputs or (None,):
                 shared = False if j is None else in_mc[..., j] & (count[..., j] == count[..., i])
                 fresh = fresh + n[..., i] * ~np.asarray(shared)
-            grouped = [in_mc[..., k] & (count[..., k] == count[..., i]) for k in consumers[i]]
+            grouped = [in_mc[..., k] & (count[..., k] == count[..., i]) for k in self._consumers[i]]
             inside = np.all(grouped, axis=0) if grouped else np.zeros(genome.shape[:-2], bool)
             reduce = reduce + n[..., i] * ~inside
         return np.stack([fresh, reduce], axis=-1)
