@@ -341,7 +341,13 @@ def nodes(
 
 
 def fingerprint(node_list: Sequence[NodeInfo]) -> str:
-    """The program fingerprint policies are stamped with."""
+    """The program fingerprint policies are stamped with (a hash of the nodes' stable ids).
+
+    !!! Example
+        ```python
+        smoothjax.fingerprint(smoothjax.nodes(f, x, sigma=0.5))  # e.g. 'b1f393480eadc191'
+        ```
+    """
     return program_fingerprint([n.path for n in node_list])
 
 

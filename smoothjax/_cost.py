@@ -70,7 +70,14 @@ class NodeCosts:
     """Priced operations per node, family and count: `table[node, family, count]` (families in
     `smoothjax.FAMILIES` order, counts in `SAMPLE_COUNTS` order; a family that does not apply
     to a node costs what its fallback, the Gaussian rule, costs), plus the policy-independent
-    work `base` (exact parts of the program, structural operations)."""
+    work `base` (exact parts of the program, structural operations).
+
+    !!! Example
+        ```python
+        costs = smoothjax.node_costs(f, x, sigma=0.5)
+        costs.of(genome), costs.by_family(genome)  # a genome's priced operations, in all and per family
+        ```
+    """
 
     table: np.ndarray
     base: float

@@ -54,6 +54,12 @@ class NodeInfo:
     - `inputs`: indices of the nodes whose outputs feed it (through non-node operations).
     - `random_operands`: how many of its operands are random (2 for the binary nodes whose
       correlation mode matters).
+
+    !!! Example
+        ```python
+        node = smoothjax.nodes(lambda x: jnp.sin(x) > 0, jnp.ones(4), sigma=0.5)[0]
+        node.primitive, node.source, node.families  # 'sin', 'you.py:3 (<lambda>)', (...)
+        ```
     """
 
     index: int

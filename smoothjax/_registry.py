@@ -132,7 +132,13 @@ def families_for(entry: PrimitiveRule, invals: Sequence[Any]) -> dict[str, Famil
 
 def supported_primitives() -> list[str]:
     """Every primitive name with a smoothing rule or handler (named rules of jax.numpy
-    functions traced as `jit` calls, such as `jit:remainder`, are internal and not listed)."""
+    functions traced as `jit` calls, such as `jit:remainder`, are internal and not listed).
+
+    !!! Example
+        ```python
+        "sin" in smoothjax.supported_primitives()  # True
+        ```
+    """
     names = {n for n, e in _RULES.items()
              if (e.structural or e.linear or e.families) and not n.startswith("jit:")}
     return sorted(names | set(_CONTROL))

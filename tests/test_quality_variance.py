@@ -20,6 +20,7 @@ from smoothjax.quality import (
     per_node_policy,
     variance_groups,
 )
+from smoothjax.quality._nelder_mead import RESTARTS, _solve
 
 
 def rosenbrock(p):
@@ -55,6 +56,43 @@ def test_nelder_mead_quadratic_every_coordinate_moves():
     np.testing.assert_allclose(res.x, np.arange(1.0, 6.0), atol=1e-3)
 
 
+def test_nelder_mead_restarts_a_collapsed_simplex():
+    # optimistix 0.1.0 stops at f = 0.025 here and reports success; a fresh simplex from its
+    # best point finishes the job (scipy's Nelder-Mead on the same simplex reaches 1e-9).
+    quadratic = lambda p: jnp.sum((p - 1.0) ** 2)
+    res = nelder_mead(quadratic, jnp.zeros(2))
+    assert res.converged and res.value < 1e-8
+    np.testing.assert_allclose(res.x, np.ones(2), atol=1e-3)
+    assert 2 <= res.stats["num_solves"] <= 4
+    if optx.__version__ == "0.1.0":
+        alone = nelder_mead(quadratic, jnp.zeros(2), restarts=0)
+        assert alone.converged and alone.value > 1e-2 and alone.stats["num_solves"] == 1
+
+
+def test_nelder_mead_restarts_cut_stagnation_on_random_quadratics():
+    # 100 random 3-D quadratics, condition numbers up to about 140, minimum at a random point:
+    # a stagnated solve ends above 1e-3 of the starting value. One jitted solve per restart
+    # setting, called per problem: jax 0.10.2's XLA:CPU aborts compiling a vmapped optimistix
+    # Nelder-Mead when multi-output fusion is on (which conftest turns on).
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((100, 3, 3))
+    hessians = np.asarray(a @ np.swapaxes(a, 1, 2) + 0.1 * np.eye(3), np.float32)
+    centres = np.asarray(rng.standard_normal((100, 3)), np.float32)
+
+    def stagnated(restarts):
+        @jax.jit
+        def one(h, c):
+            f = lambda p: 0.5 * (p - c) @ h @ (p - c)
+            _, value, initial, _, _ = _solve(f, jnp.zeros(3), step=0.5, rtol=1e-4, atol=1e-6,
+                                             max_steps=1000, restarts=restarts)
+            return value > 1e-3 * initial
+        return sum(bool(one(h, c)) for h, c in zip(hessians, centres))
+
+    assert stagnated(RESTARTS) <= 2
+    if optx.__version__ == "0.1.0":
+        assert stagnated(0) >= 10  # what the restarts repair (28 of 100 with this seed)
+
+
 def test_nelder_mead_with_x64_and_a_float32_start():
     with jax.enable_x64(True):
         res = nelder_mead(rosenbrock, np.zeros(5, np.float32), rtol=1e-10, atol=1e-10,
@@ -75,6 +113,8 @@ def test_nelder_mead_rejects_bad_arguments():
         nelder_mead(rosenbrock, np.zeros(0))
     with pytest.raises(ValueError, match="step"):
         nelder_mead(rosenbrock, np.zeros(2), step=0.0)
+    with pytest.raises(ValueError, match="restarts"):
+        nelder_mead(rosenbrock, np.zeros(2), restarts=-1)
 
 
 # -- node selection and groups ---------------------------------------------------------------

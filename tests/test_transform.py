@@ -215,6 +215,17 @@ def test_integer_arithmetic_on_a_smoothed_value_is_a_clear_error():
         smoothjax.smooth(indexed, 0.5)(1.0)
 
 
+def test_a_complex_smoothed_value_is_a_clear_error():
+    def spectrum(x):
+        return jnp.fft.fft(x).real
+
+    with pytest.raises(smoothjax.IntegerSmoothingError, match="complex64") as err:
+        smoothjax.smooth(spectrum, 0.5)(jnp.ones(4))
+    message = str(err.value)
+    assert "real and imaginary parts" in message and "integer arithmetic" not in message
+    assert re.search(rf"test_transform.py:{spectrum.__code__.co_firstlineno + 1}\b", message), message
+
+
 def test_custom_smooth_rule():
     @smoothjax.custom_smooth
     def bump(x, width):

@@ -71,6 +71,12 @@ def _convert(x, *, new_dtype, **params):
         return [(x.mean.astype(new_dtype), x.var.astype(new_dtype))]
     if x.is_bool:  # bool -> int: still a Bernoulli (a cond index, say)
         return [(x.mean, x.var)]
+    if jnp.issubdtype(new_dtype, jnp.complexfloating):
+        raise IntegerSmoothingError(
+            f"a smoothed value is converted to {jnp.dtype(new_dtype).name}: smoothing propagates "
+            "real (mean, variance) statistics, and complex values have none. Work on real and "
+            "imaginary parts, or give the computation a rule with `@smoothjax.custom_smooth`."
+        )
     raise IntegerSmoothingError(
         f"a smoothed value is converted to {jnp.dtype(new_dtype).name}. {CUSTOM_RULE_HINT}"
     )

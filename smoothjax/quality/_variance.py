@@ -25,7 +25,7 @@ the design here is our own:
   for scenes (`adjust_variance`) the D12 training error (RMSE of [0, 1]-clipped values, NaN as
   0). A non-finite loss counts as 1e30. Monte Carlo nodes use one fixed key, so the objective is
   deterministic (common random numbers across evaluations).
-- **Solver.** optimistix's Nelder-Mead with the tuple-of-scalars workaround
+- **Solver.** optimistix's Nelder-Mead with the tuple-of-scalars workaround and restarts
   (`_nelder_mead.py`), initial simplex step 0.5 in log-factor (a factor of 1.65), everything in
   one `jax.jit`: the policy's genome is closed over (static rules), the factors are a traced
   `std_scale`, so one compile serves every iteration. The best vertex is returned, so the error
@@ -64,8 +64,15 @@ class VarianceAdjustment:
     - `std_scale`: the resulting per-node factors stored in the policy (numpy, one per node).
     - `groups`: the node indices of every group; `grouping`: the mode that made them.
     - `error_before`, `error_after`: the objective at factors 1 and at the fitted factors.
-    - `num_steps`: Nelder-Mead steps; `converged`: tolerances met before `max_steps`.
+    - `num_steps`: Nelder-Mead steps over every solve (restarts included); `converged`: the last
+      solve met its tolerances before `max_steps`.
     - `seconds`: wall time of the whole fit (compile included).
+
+    !!! Example
+        ```python
+        policy, info = adjust_variance(scene.fn, "dorn", ts.x, ts.y, ts.t, ts.ground_truth)
+        info.error_before, info.error_after, info.improvement, info.factors
+        ```
     """
 
     factors: np.ndarray

@@ -41,6 +41,12 @@ class DenoisedVariant:
     - `h`: the finest-level strength (byte scale); `image`: the denoised (H, W, 3) float32 image.
     - `timing`: the render + denoise `Timing` (median of >= 5 runs, D13).
     - `error`: `l2_error(image, reference)` when a reference was given, else None.
+
+    !!! Example
+        ```python
+        best = min(denoised_variants(call, reference=gt), key=lambda d: d.error)
+        best.h, best.error, best.timing.ratio
+        ```
     """
 
     h: float

@@ -18,7 +18,16 @@ from .._files import atomic_path
 
 
 class ExrError(OSError):
-    """An EXR file could not be read or written (the message names the file)."""
+    """An EXR file could not be read or written (the message names the file).
+
+    !!! Example
+        ```python
+        try:
+            read_exr("missing.exr")
+        except ExrError as e:
+            print(e)  # EXR file 'missing.exr' does not exist
+        ```
+    """
 
 
 _TYPES = {"float32": np.float32, "float": np.float32, "half": np.float16, "float16": np.float16}

@@ -59,6 +59,12 @@ class Panel:
     - `time_ms`: frame time (shown with its ratio to `baseline_ms` when both are given).
     - `error`: the L2 error against the ground truth; `heatmap`: the (H, W) per-pixel error, drawn
       as an inset with the "hot" colormap on [0, 1].
+
+    !!! Example
+        ```python
+        Panel("ours", image, time_ms=12.0, error=0.05, baseline_ms=4.0).caption()
+        # two lines: "ours" and "12 ms (3.0x), L2 0.050"
+        ```
     """
 
     title: str

@@ -108,6 +108,12 @@ class TrainingSet:
     - `ground_truth`: (n, 3) float32 mean colour over the jittered samples (unclipped).
     - `offsets`: (samples, 2) float32 pixel offsets shared by every point.
     - `scene`, `width`, `height`, `seed`: what it was made for.
+
+    !!! Example
+        ```python
+        ts = training_set(get_scene("checkerboard"))
+        ts.x.shape, ts.ground_truth.shape  # (5000,), (5000, 3)
+        ```
     """
 
     points: np.ndarray

@@ -30,6 +30,12 @@ class Timing:
     - `baseline_label`, `baseline_median_s`, `ratio`: the no-AA render timed in the same run and
       median / baseline median (None without a baseline).
     - `device`, `jax_version`, `xla_flags`, `host`: where it ran.
+
+    !!! Example
+        ```python
+        tm = time_render(lambda: render_planar(fn, 480, 320), label="no AA")
+        tm.median_ms, tm.min_s, tm.as_dict()["jax_version"]
+        ```
     """
 
     label: str

@@ -31,6 +31,12 @@ class Geometry(NamedTuple):
     - `N`, `T`, `B`: the unit normal, tangent and binormal of the surface.
     - `u`, `v`: texture coordinates (on the plane, (P_x, P_y) in world units).
     - `L`: the unit light direction (a constant).
+
+    !!! Example
+        ```python
+        g = plane(jnp.float32(240.0), jnp.float32(319.0), 0.0)
+        g.u, g.v, g.N  # about 0, -37.5 and (0, 0, 1)
+        ```
     """
 
     P: Vec3

@@ -36,7 +36,14 @@ PARALLAX_KINDS: tuple[str, ...] = ("none", "bumps", "ripples")
 
 class Surface(NamedTuple):
     """What a shader reads: texture coordinates, unit normal, viewer and light directions, the
-    hit position and the time."""
+    hit position and the time.
+
+    !!! Example
+        ```python
+        s = apply_parallax(plane(jnp.float32(240.0), jnp.float32(300.0), 0.0), "bumps", 0.0)
+        s.u, s.v, s.N  # the bumped normal
+        ```
+    """
 
     u: Any
     v: Any

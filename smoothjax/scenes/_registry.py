@@ -31,6 +31,13 @@ class Scene:
     - `animated`: whether the image changes with t (through the shader or the ripples; the camera
       yaw t turns every scene's view).
     - `width`, `height`: the image size the camera is set up for.
+
+    !!! Example
+        ```python
+        scene = get_scene("checkerboard")
+        scene.is_grey, scene.animated  # True, False
+        r, g, b = scene(jnp.float32(240.0), jnp.float32(300.0))
+        ```
     """
 
     name: str

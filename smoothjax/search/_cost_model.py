@@ -31,7 +31,13 @@ KEPT_PROGRAMS = 64
 
 
 def spearman(a: Sequence[float], b: Sequence[float]) -> float:
-    """Spearman's rank correlation (average ranks for ties)."""
+    """Spearman's rank correlation (average ranks for ties).
+
+    !!! Example
+        ```python
+        spearman([1, 2, 3], [10, 30, 20])  # 0.5
+        ```
+    """
     def ranks(x):
         x = np.asarray(x, np.float64)
         order = np.argsort(x, kind="mergesort")
@@ -88,6 +94,13 @@ class StaticTimer:
     - `frame`: how a program is run for timing: `frame(program)` returns a zero-argument call
       (for a shader, `lambda f: lambda: render_planar(f, 480, 320)`: the whole tiled frame, as
       the benchmark's other renders are timed). Default: `jax.jit(program)(*time_args)`.
+
+    !!! Example
+        ```python
+        nodes = smoothjax.nodes(f, xs, sigma=0.3)
+        timer = StaticTimer(f, 0.3, 0, (xs,), nodes, cache_path="timings.json")
+        timer.plain_seconds(), timer.seconds(uniform_genome(len(nodes), "gaussian"))
+        ```
     """
 
     def __init__(self, fun, sigma, argnums, time_args, nodes, *, rho=None, key=None,
@@ -219,6 +232,13 @@ class CostModel:
     - `plain_seconds`: the no-antialiasing program's measured time (times are reported relative
       to it).
     - `fit_genomes`, `fit_seconds`: the calibration measurements.
+
+    !!! Example
+        ```python
+        model = setup.cost_model                       # setup = prepare(...)
+        model.relative(np.stack([uniform_genome(len(setup.nodes), "dorn")]))  # predicted time / no AA
+        model.validate(setup.timer, genomes)["spearman"]  # against real timings
+        ```
     """
 
     costs: NodeCosts

@@ -41,6 +41,14 @@ class PopulationEvaluator:
     - `chunk`: individuals per compiled call (rounded up to a multiple of the devices): any
       number of genomes is evaluated in chunks of this fixed shape, so one compilation serves
       populations of every size (a search evaluates only the genomes it has not seen).
+
+    !!! Example
+        ```python
+        nodes = smoothjax.nodes(f, xs, sigma=0.3)
+        target = sampled_ground_truth(f, 0.3, 0, (xs,))
+        evaluator = PopulationEvaluator(f, 0.3, 0, (xs,), target, nodes, families=smoothjax.FAMILIES)
+        evaluator(np.stack([uniform_genome(len(nodes), g) for g in ("gaussian", "none")]))
+        ```
     """
 
     def __init__(
@@ -113,7 +121,13 @@ def sampled_ground_truth(
     seed: int = 0,
 ) -> Any:
     """E[fun(x + sigma Z)] at the given inputs by Monte Carlo with `samples` draws (the search's
-    reference when none is given), accumulated in a loop so memory stays bounded."""
+    reference when none is given), accumulated in a loop so memory stays bounded.
+
+    !!! Example
+        ```python
+        target = sampled_ground_truth(lambda x: jnp.floor(x) % 2, 0.3, 0, (xs,), samples=4000)
+        ```
+    """
     prep = _api._Prepared(fun, sigma, argnums, tuple(args), {})
     leaves = [jnp.asarray(v) for v in prep.flat]
     smoothed = prep.smoothed_leaves

@@ -11,7 +11,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .._policy import CORRELATIONS, FAMILIES, SAMPLE_COUNTS
+from .._policy import CORRELATIONS, FAMILIES, SAMPLE_COUNTS, correlation_index, count_index, family_index
 
 
 @dataclasses.dataclass(frozen=True)
@@ -25,9 +25,16 @@ class GeneticConfig:
     - `mutation_sizes`: drawn uniformly; 0 means "the whole subtree" (so 1/2 subtree, 1/6 each of
       1, 2 and 4 consecutive genes, as in the released code).
     - `families`: the families genes may take (the Dorn baseline uses ("none", "dorn")).
-    - `guess_weights`: copies of each uniform initial guess in the weighted list that crossover
-      with an initial guess draws from (each family as much weight as all MSAA counts together).
+    - `family_weight`, `msaa_weight`: copies of each uniform family guess and of each MSAA guess
+      in the weighted list that crossover with an initial guess draws from (5 and 1: each family
+      as much weight as all five MSAA counts together).
     - `max_retries`: attempts at an unseen genome before accepting a duplicate.
+
+    !!! Example
+        ```python
+        GeneticConfig()                                             # 40 x 20 x 3, the paper's budget
+        GeneticConfig(population=16, generations=5, families=("none", "dorn"))  # a Dorn-only search
+        ```
     """
 
     population: int = 40
@@ -48,14 +55,36 @@ class GeneticConfig:
 
 
 def uniform_genome(num_nodes: int, family: str, n: int = 8, correlation: str = "zero") -> np.ndarray:
-    row = (FAMILIES.index(family), CORRELATIONS.index(correlation), SAMPLE_COUNTS.index(n))
+    """The genome giving every node the same gene: (family, correlation mode, sample count),
+    stored as indices into `FAMILIES`, `CORRELATIONS` and `SAMPLE_COUNTS`.
+
+    **Arguments:**
+
+    - `num_nodes`: the program's node count (`len(smoothjax.nodes(...))`).
+    - `family`, `n`, `correlation`: the gene (`n` matters only for `mc` and `quadrature`).
+
+    **Returns:** an int32 array of shape (num_nodes, 3).
+
+    !!! Example
+        ```python
+        uniform_genome(3, "mc", n=16)  # MSAA 16 on a 3-node program: rows [2, 0, 3]
+        ```
+    """
+    row = (family_index(family), correlation_index(correlation), count_index(n))
     return np.tile(np.asarray(row, np.int32), (num_nodes, 1))
 
 
 def initial_guesses(num_nodes: int, config: GeneticConfig) -> tuple[list[np.ndarray], list[str], list[int]]:
     """Each allowed family on every node, and MSAA (Monte Carlo everywhere) with 2 to 32 samples.
 
-    Returns (genomes, labels, weights)."""
+    Returns (genomes, labels, weights).
+
+    !!! Example
+        ```python
+        genomes, labels, weights = initial_guesses(5, GeneticConfig())
+        labels[:4]  # ['gaussian', 'dorn', 'msaa2', 'msaa4']
+        ```
+    """
     genomes, labels, weights = [], [], []
     for family in config.families:
         if family == "mc":

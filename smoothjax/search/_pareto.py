@@ -46,7 +46,13 @@ def frontier_indices(times: Sequence[float], errors: Sequence[float], step: floa
 
 def pareto_ranks(times: Sequence[float], errors: Sequence[float], rng: np.random.Generator) -> np.ndarray:
     """Rank 0 for the frontier, 1 for the frontier of the rest, and so on (fronts peeled in
-    turn), plus a random fraction in [0, 1) that breaks ties at random."""
+    turn), plus a random fraction in [0, 1) that breaks ties at random.
+
+    !!! Example
+        ```python
+        np.floor(pareto_ranks([1, 2, 3], [0.5, 0.6, 0.1], np.random.default_rng(0)))  # [0, 1, 0]
+        ```
+    """
     t, e = _clean(times), _clean(errors)
     ranks = np.full(len(t), -1, dtype=np.int64)
     remaining = np.arange(len(t))
@@ -61,17 +67,36 @@ def pareto_ranks(times: Sequence[float], errors: Sequence[float], rng: np.random
 
 def dominates(front_a: Sequence[tuple[float, float]], front_b: Sequence[tuple[float, float]]) -> bool:
     """True if every point of `front_b` is weakly dominated by some point of `front_a` (at most
-    its time and at most its error)."""
+    its time and at most its error).
+
+    !!! Example
+        ```python
+        dominates([(1.0, 0.1)], [(2.0, 0.2), (1.0, 0.1)])  # True
+        dominates([(2.0, 0.1)], [(1.0, 0.2)])              # False: (1.0, 0.2) is faster
+        ```
+    """
     return all(any(ta <= tb and ea <= eb for ta, ea in front_a) for tb, eb in front_b)
 
 
 def error_at_time(front: Sequence[tuple[float, float]], time: float) -> float:
-    """The frontier's best error within the time budget (inf when nothing fits)."""
+    """The frontier's best error within the time budget (inf when nothing fits).
+
+    !!! Example
+        ```python
+        error_at_time([(1.0, 0.3), (4.0, 0.1)], 2.0)  # 0.3
+        ```
+    """
     errs = [e for t, e in front if t <= time]
     return min(errs) if errs else float("inf")
 
 
 def time_at_error(front: Sequence[tuple[float, float]], error: float) -> float:
-    """The frontier's least time that reaches the error (inf when nothing does)."""
+    """The frontier's least time that reaches the error (inf when nothing does).
+
+    !!! Example
+        ```python
+        time_at_error([(1.0, 0.3), (4.0, 0.1)], 0.2)  # 4.0
+        ```
+    """
     times = [t for t, e in front if e <= error]
     return min(times) if times else float("inf")

@@ -45,7 +45,15 @@ MIXED_CALIBRATION_SEED = 2018
 class FrontierPoint:
     """One program on a frontier: its policy, its time (seconds and relative to no
     antialiasing), its training error, whether the time was measured (not predicted), and a label
-    ("msaa8", "gaussian", or the restart and generation that found it)."""
+    ("msaa8", "gaussian", or the restart and generation that found it).
+
+    !!! Example
+        ```python
+        point = result.frontier[0]             # result = smoothjax.search.search(...)
+        point.relative_time, point.error, point.measured, point.label
+        point.policy.save("fastest.json")
+        ```
+    """
 
     policy: Policy
     seconds: float
@@ -67,7 +75,15 @@ class FrontierPoint:
 
 @dataclasses.dataclass
 class Setup:
-    """Everything a search on one function needs, built once by `prepare`."""
+    """Everything a search on one function needs, built once by `prepare`.
+
+    !!! Example
+        ```python
+        setup = prepare(f, 0.3, (xs,))
+        dorn_only = setup.with_families(("none", "dorn"))  # the Dorn-only baseline's evaluator
+        setup.errors([uniform_genome(len(setup.nodes), "gaussian")])
+        ```
+    """
 
     fun: Callable
     sigma: Any
@@ -149,6 +165,13 @@ def prepare(
       timed again (the benchmark has just timed no AA and MSAA on the same frame).
 
     **Returns:** a `Setup`.
+
+    !!! Example
+        ```python
+        f = lambda x: jnp.where(jnp.sin(3.0 * x) > 0, 1.0, 0.0)
+        setup = prepare(f, 0.3, (jnp.linspace(-2.0, 2.0, 256),), cache_dir="timings")
+        len(setup.nodes), setup.cost_model.plain_seconds
+        ```
     """
     start = time.perf_counter()
     train_args = tuple(train_args)
@@ -212,6 +235,13 @@ class SearchResult:
     - `phases_s`: wall time of the genetic search (`genetic`), the cost model's validation
       (`validation`) and the frontier's real timings (`retime`), and the number of programs
       timed for real in `run` (`timed`; cached timings are not counted).
+
+    !!! Example
+        ```python
+        result = run(setup, GeneticConfig(population=8, generations=3, restarts=1), validate=5)
+        [(p.relative_time, p.error) for p in result.frontier], result.validation["spearman"]
+        result.save("frontier.json")
+        ```
     """
 
     frontier: list[FrontierPoint]
@@ -280,6 +310,15 @@ def run(
     - `stop_after`: stop after this many population evaluations (for tests of resumption).
 
     **Returns:** a `SearchResult`.
+
+    !!! Example
+        ```python
+        config = GeneticConfig(population=8, generations=3, restarts=1)
+        result = run(setup, config, checkpoint="search.npz", validate=5)  # rerun: resumes
+        dorn = run(setup.with_families(("none", "dorn")), config)
+        dominates([(p.relative_time, p.error) for p in result.frontier],
+                  [(p.relative_time, p.error) for p in dorn.frontier])
+        ```
     """
     config = config or GeneticConfig()
     config = dataclasses.replace(config, families=tuple(f for f in config.families if f in setup.families))
@@ -364,7 +403,16 @@ def _errors(setup: Setup, population: list[np.ndarray], known: dict) -> np.ndarr
 
 
 class SearchInterrupted(RuntimeError):
-    """Raised by `run(..., stop_after=k)` after k evaluations (tests of resumption)."""
+    """Raised by `run(..., stop_after=k)` after k evaluations (tests of resumption).
+
+    !!! Example
+        ```python
+        try:
+            run(setup, config, checkpoint="search.npz", stop_after=1)
+        except SearchInterrupted:
+            result = run(setup, config, checkpoint="search.npz")  # resumes from generation 1
+        ```
+    """
 
 
 def _labels(population, ops: Operators, restart: int, generation: int) -> list[str]:
@@ -423,7 +471,13 @@ def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
 
 def shares(nodes: Sequence[NodeInfo], policies: Sequence[Policy]) -> dict[str, dict[str, float]]:
     """Table 2: the share of nodes per family (after the fallback for families a node does not
-    support) and of two-operand nodes per correlation mode, over `policies`."""
+    support) and of two-operand nodes per correlation mode, over `policies`.
+
+    !!! Example
+        ```python
+        shares(setup.nodes, [p.policy for p in result.frontier])["families"]["gaussian"]
+        ```
+    """
     fam_counts = dict.fromkeys(FAMILIES, 0)
     corr_counts = dict.fromkeys(CORRELATIONS, 0)
     for policy in policies:
