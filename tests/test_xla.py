@@ -95,3 +95,34 @@ def test_the_benchmark_turns_the_option_on_where_it_helps_msaa_too(choice):
     newer = tuple(int(p) for p in jax.__version__.split(".")[:2]) >= (0, 11)
     expected = {"on": True, "off": False, "auto": not newer}[choice]
     assert _wants_multi_output_fusion(choice) is expected
+
+
+_VMAPPED_NELDER_MEAD = textwrap.dedent("""
+    import sys
+    import smoothjax
+    if sys.argv[1] == "on":
+        assert smoothjax.enable_multi_output_fusion()
+    import jax, jax.numpy as jnp, optimistix as optx
+    def one(c):
+        f = lambda y, _: (y[0] - c[0]) ** 2 + (y[1] - c[1]) ** 2 + (y[2] - c[2]) ** 2
+        sol = optx.minimise(f, optx.NelderMead(rtol=1e-4, atol=1e-6), (jnp.float32(0.0),) * 3,
+                            max_steps=1000, throw=False)
+        return sol.value[0]
+    print(float(jax.jit(jax.vmap(one))(jnp.ones((4, 3)))[0]))
+""")
+
+
+@pytest.mark.skipif(tuple(int(p) for p in jax.__version__.split(".")[:2]) >= (0, 11),
+                    reason="jax 0.12.1's XLA compiles this program with the option on")
+def test_the_option_aborts_xla_on_a_vmapped_nelder_mead_with_jax_0_10():
+    """A hazard of the option, which XLA:CPU leaves off by default: jax 0.10.2's XLA fails a
+    CHECK in its loop-fusion emitter (symbolic_map.cc) and aborts the process compiling a vmapped
+    optimistix Nelder-Mead. Without the option the same program runs. smoothjax never vmaps its
+    Nelder-Mead (the variance adjustment runs one solve per policy)."""
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    run = lambda mode: subprocess.run([sys.executable, "-c", _VMAPPED_NELDER_MEAD, mode],
+                                      env=env, capture_output=True, text=True, timeout=300)
+    off = run("off")
+    assert off.returncode == 0 and abs(float(off.stdout.split()[-1]) - 1.0) < 0.05, off.stderr
+    on = run("on")
+    assert on.returncode != 0 and "Check failed" in on.stderr, on.stdout
