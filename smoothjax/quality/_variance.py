@@ -265,7 +265,8 @@ def adjust_std_scale(
     - `loss`: `loss(outputs, target) -> scalar` (default `rmse`; scenes use `clipped_rmse`).
     - `groups`: a mode (`"auto"` when None, `"node"`, `"primitive"`, `"blocks"`) or explicit
       groups (a list of lists of node indices); `max_groups`: the cap for the automatic modes.
-    - `max_steps`, `step`, `rtol`, `atol`: Nelder-Mead's budget, initial simplex step (in
+    - `max_steps`, `step`, `rtol`, `atol`: Nelder-Mead's budget per solve (a fit restarts at
+      most 3 times, so it takes at most 4 x `max_steps` steps), initial simplex step (in
       log-factor) and tolerances (see `nelder_mead`).
     - `max_factor`: factors stay within (1 / max_factor, max_factor): the factor of a
       log-parameter p is exp(L tanh(p / L)) with L = ln(max_factor), which is exp(p) near 1.
