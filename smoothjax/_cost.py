@@ -18,6 +18,7 @@ from typing import Any, Callable, Sequence
 import jax
 import numpy as np
 
+from ._interpreter import node_consumers
 from ._policy import FAMILIES, SAMPLE_COUNTS, Policy
 
 # Relative price of one element of each primitive's output.
@@ -101,11 +102,7 @@ class NodeCosts:
     @functools.cached_property
     def _consumers(self) -> dict[int, list[int]]:
         """The nodes each node feeds (the inverse of `NodeInfo.inputs`)."""
-        consumers: dict[int, list[int]] = {node.index: [] for node in self.nodes}
-        for node in self.nodes:
-            for j in node.inputs:
-                consumers[j].append(node.index)
-        return consumers
+        return node_consumers(self.nodes)
 
     def mc_boundaries(self, genome: Any) -> np.ndarray:
         """Where each genome's Monte Carlo nodes meet the rest of the program: `(..., 2)` of

@@ -77,6 +77,15 @@ class NodeInfo:
         return f"n{self.index}:{self.primitive}@{self.source.split(' ')[0].split('/')[-1]}"
 
 
+def node_consumers(node_list: Sequence[NodeInfo]) -> dict[int, list[int]]:
+    """The nodes each node feeds, by index (the inverse of `NodeInfo.inputs`)."""
+    consumers: dict[int, list[int]] = {node.index: [] for node in node_list}
+    for node in node_list:
+        for i in node.inputs:
+            consumers[int(i)].append(node.index)
+    return consumers
+
+
 def _hashable(value: Any) -> Any:
     try:
         hash(value)

@@ -47,6 +47,7 @@ import smoothjax
 from smoothjax import Policy
 
 from ._nelder_mead import _solve, param_dtype
+from .._interpreter import node_consumers
 from .._losses import clipped_rmse, rmse
 
 #: The loss a non-finite objective value is replaced by.
@@ -148,10 +149,7 @@ def adjustable_nodes(node_list: Sequence[Any], policy: Policy | str) -> list[int
         ```
     """
     policy = per_node_policy(policy, node_list)
-    consumers: dict[int, list[int]] = {}
-    for node in node_list:
-        for i in node.inputs:
-            consumers.setdefault(int(i), []).append(node.index)
+    consumers = node_consumers(node_list)
     matters = [False] * len(node_list)
     # Consumers come after their inputs in genome order: one backward pass settles it.
     for node in sorted(node_list, key=lambda nd: nd.index, reverse=True):
