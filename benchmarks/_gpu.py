@@ -39,7 +39,7 @@ def gpu_report(out: Path, scenes=None, width: int = 1920, height: int = 1080,
     from smoothjax.render import l2_error, render, render_planar, time_render
     from smoothjax.scenes import get_scene
 
-    from .run import _machine
+    from ._provenance import machine
 
     start = time.perf_counter()
     rows = []
@@ -63,7 +63,7 @@ def gpu_report(out: Path, scenes=None, width: int = 1920, height: int = 1080,
                   f"L2 {rows[-1]['error']:.4f}", flush=True)
     meta = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "width": width, "height": height, "seconds": time.perf_counter() - start,
-            "platform": jax.devices()[0].platform, **_machine()}
+            "platform": jax.devices()[0].platform, **machine()}
     folder = out / "gpu"
     folder.mkdir(parents=True, exist_ok=True)
     lines = [f"# GPU report: {width} x {height} frames", "",

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ._paper import PAPER_RESULTS, paper_ratios
+from ._provenance import same_run
 
 
 def _geomean(values: Sequence[float]) -> float:
@@ -90,8 +91,9 @@ def _made(r: dict[str, Any]) -> str:
     m = r.get("made")
     if not m:
         return ""
-    return (f" Record made {m['date']} at commit {m['commit']} (JAX {m['jax_version']}, XLA flags "
-            f"`{m['xla_flags'] or '(none)'}`).")
+    code = f", code `{m['code']}`" if m.get("code") else ""
+    return (f" Record made {m['date']} at commit {m['commit']}{code} (JAX {m['jax_version']}, "
+            f"XLA flags `{m['xla_flags'] or '(none)'}`).")
 
 
 def _phases(r: dict[str, Any]) -> str:
@@ -184,6 +186,19 @@ def _improvement_lines(records: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _one_run(records: list[dict[str, Any]], meta: dict[str, Any]) -> str:
+    """Whether the records are one run: made by this code on this machine, with this JAX and
+    these XLA flags (`benchmarks/_provenance.py`), and which records were not."""
+    others = [r["scene"] for r in records if not same_run(r.get("made"), meta)]
+    commits = sorted({r["made"]["commit"] for r in records if r.get("made")})
+    if not others:
+        return (f"All {len(records)} records are of one run: made by the same code (fingerprint "
+                f"`{meta['code']}`, commits {', '.join(commits)}) on this machine with this JAX and "
+                "these XLA flags.")
+    return (f"**Not one run**: the records of {', '.join(others)} were made by other code or "
+            f"elsewhere than this code (fingerprint `{meta['code']}`); commits {', '.join(commits)}.")
+
+
 def _reused(meta: dict[str, Any]) -> str:
     names = meta.get("reused") or []
     return f" (records of {', '.join(names)} reused from earlier runs)" if names else ""
@@ -198,7 +213,8 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         f"Date: {meta['date']}; commit {meta.get('commit', 'unknown')}; budget `{meta['budget']}`; frame {meta['width']} x {meta['height']}; "
         f"run time {meta['seconds'] / 60:.1f} min{_reused(meta)}.  ",
         f"Machine: {meta['machine']}; device {meta['device']}; JAX {meta['jax_version']}; "
-        f"XLA flags `{meta['xla_flags'] or '(none)'}`; Python {meta['python']}.",
+        f"XLA flags `{meta['xla_flags'] or '(none)'}`; Python {meta['python']}.  ",
+        _one_run(records, meta),
         "",
         "Times are medians of 5 whole-frame renders relative to the no-AA render timed alternately "
         "in the same process (D13); errors are full-image L2 (RMSE of the clipped 8-bit values) "

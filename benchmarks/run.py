@@ -14,12 +14,9 @@ the same budget and size, and a search killed midway resumes from its checkpoint
 from __future__ import annotations
 
 import argparse
-import datetime
 import gc
-import os
-import platform
+import json
 import shlex
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -27,6 +24,7 @@ from pathlib import Path
 from smoothjax._files import write_json_atomic
 
 from ._budget import BUDGETS, default_scenes
+from ._provenance import commit, machine, now, provenance, same_run
 
 DEFAULT_OUT = Path("benchmarks/results")
 
@@ -51,6 +49,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--time-budget", type=float, default=20.0,
                    help="the shown variant of ours: lowest error within this time relative to no AA")
     p.add_argument("--fresh", action="store_true", help="recompute scenes already finished, searches included")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing: write the report of the records there are, whatever made "
+                        "them (the report says which were made by other code)")
     p.add_argument("--multi-output-fusion", choices=("auto", "on", "off"), default="auto",
                    help="XLA:CPU's multi-output fusion (smoothjax/_xla.py). auto: on with jax < "
                         "0.11, where it speeds up MSAA too; off with newer jax, where it slows "
@@ -61,34 +62,19 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _machine() -> dict[str, str]:
-    import jax
-
-    from smoothjax.render import environment
-
-    env = environment()
-    return {
-        "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus".strip(),
-        "device": env["device"], "jax_version": jax.__version__, "xla_flags": env["xla_flags"],
-        "python": platform.python_version(),
-    }
-
-
-def _now() -> str:
-    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-
-
-def _commit() -> str:
-    """The checkout's commit (with '+changes' when the tree differs from it), or 'unknown'."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short=10", "HEAD"], cwd=root, text=True,
-                              capture_output=True, check=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               text=True, capture_output=True, check=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return head + ("+changes" if dirty else "")
+def _start_scene(cache: Path, stem: str, current: dict, fresh: bool) -> None:
+    """Let a search killed midway resume only if the same code and machine made its
+    checkpoints (and not with --fresh): otherwise delete them."""
+    started = cache / f"{stem}-started.json"
+    earlier = None
+    if started.exists():
+        with open(started) as f:
+            earlier = json.load(f)
+    if fresh or not same_run(earlier, current):
+        for stale in cache.glob(f"{stem}-*.npz"):
+            stale.unlink()
+    cache.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(started, current)
 
 
 def _log(scene: str, index: int, total: int, start: float):
@@ -132,16 +118,22 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out
     start = time.perf_counter()
     records, reused = [], []
+    current = provenance()
     for i, name in enumerate(scenes, 1):
         path = out / "scenes" / f"{name}.json"
-        record = None if args.fresh else load_record(path, budget, width, height)
-        if args.fresh:  # from scratch: no search resumes from an earlier run's checkpoint
-            for stale in (out / "cache").glob(f"{name}-{width}x{height}-*.npz"):
-                stale.unlink()
         log = _log(name, i, len(scenes), start)
-        if record is None:
+        record = None if args.fresh else load_record(path, budget, width, height)
+        if args.report_only:
+            if record is None:
+                log("no record at this budget and size: left out of the report")
+                continue
+        elif record is not None and not same_run(record.get("made"), current):
+            log("its record was made by other code or elsewhere (benchmarks/_provenance.py): running it again")
+            record = None
+        if record is None and not args.report_only:
+            _start_scene(out / "cache", f"{name}-{width}x{height}", current, fresh=args.fresh)
             record = run_scene(name, width, height, budget, out, time_budget=args.time_budget, log=log)
-            record["made"] = {"date": _now(), "commit": _commit(), **_machine()}
+            record["made"] = provenance()
             write_json_atomic(path, record)
         else:
             log("finished in an earlier run: reusing its record")
@@ -159,10 +151,10 @@ def main(argv: list[str] | None = None) -> int:
             f"{c['ours_over_msaa_error']:.2f}; MSAA time/ours {c['msaa_time_over_ours']:.1f}x")
     meta = {
         "command": "python -m benchmarks.run" + (" " + shlex.join(argv if argv is not None else sys.argv[1:])).rstrip(),
-        "date": _now(), "commit": _commit(),
+        "date": now(), "commit": commit(), "code": current["code"],
         "budget": budget.name, "width": width, "height": height,
         "time_budget": args.time_budget, "seconds": time.perf_counter() - start,
-        "reused": reused, **_machine(),
+        "reused": reused, **machine(),
     }
     report = write_report(out / "report.md", records, meta)
     write_json_atomic(out / "run.json", {"meta": meta, "scenes": [r["scene"] for r in records]})

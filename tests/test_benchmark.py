@@ -9,6 +9,7 @@ import jax
 import pytest
 
 from benchmarks import run as bench
+from benchmarks._provenance import fingerprint_sources, provenance, same_run
 
 
 @pytest.fixture(scope="module")
@@ -63,8 +64,9 @@ def test_a_resumed_search_shows_no_search_time(smoke):
     assert "| resumed |" in scene_row(record)
     text = write_report(out / "resumed" / "report.md", [record], {
         "command": "test", "date": "today", "budget": "smoke", "width": 48, "height": 32,
-        "time_budget": 20.0, "seconds": 1.0, **bench._machine()}).read_text()
+        "time_budget": 20.0, "seconds": 1.0, **provenance()}).read_text()
     assert "within 10 minutes: **0/0** scenes" in text
+    assert "All 1 records are of one run" in text
 
 
 def test_rerun_reuses_the_finished_scene(smoke, capsys):
@@ -74,6 +76,34 @@ def test_rerun_reuses_the_finished_scene(smoke, capsys):
     assert "finished in an earlier run" in capsys.readouterr().err
     assert "(records of checkerboard reused from earlier runs)" in (out / "report.md").read_text()
     assert (out / "scenes" / "checkerboard.json").read_text() == before
+
+
+def test_a_record_made_by_other_code_is_made_again(smoke, capsys):
+    """Records are one run only if the same code made them on the same machine: a rerun
+    remakes a record whose code fingerprint differs; --report-only reuses it and says so."""
+    out, args = smoke
+    path = out / "scenes" / "checkerboard.json"
+    record = json.loads(path.read_text())
+    assert same_run(record["made"], provenance())
+    record["made"]["code"] = "0" * 16
+    path.write_text(json.dumps(record))
+    assert bench.main(args + ["--report-only"]) == 0
+    assert "**Not one run**: the records of checkerboard" in (out / "report.md").read_text()
+    assert json.loads(path.read_text())["made"]["code"] == "0" * 16
+    capsys.readouterr()
+    assert bench.main(args) == 0
+    assert "made by other code" in capsys.readouterr().err
+    assert json.loads(path.read_text())["made"]["code"] == provenance()["code"]
+    assert "All 1 records are of one run" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize("edit, same", [
+    ("x = 1  # a comment\n", True),
+    ('"""A docstring."""\nx = 1\n', True),
+    ("x = 2\n", False),
+])
+def test_the_code_fingerprint_ignores_comments_and_docstrings(edit, same):
+    assert (fingerprint_sources({"m.py": edit}) == fingerprint_sources({"m.py": "x = 1\n"})) == same
 
 
 def test_gpu_report_runs_at_a_tiny_size(smoke):
