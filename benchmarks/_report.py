@@ -115,6 +115,8 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
     dom = sum(r["comparison"]["dominates_dorn"] for r in records)
     timed = [r for r in records if not r["search"].get("resumed")]
     quick = sum(_search_seconds(r) <= 600 for r in timed)
+    validated = [r["search"]["cost_model"]["spearman"] for r in records if r["search"].get("cost_model")]
+    ranked = sum(x >= 0.9 for x in validated)
     return [
         f"| **summary ({n} scenes)** | | | | | | geo-mean {_geomean(ratios):.2f} ({_geomean(best):.2f}) "
         f"| geo-mean {_geomean(times):.1f}x | {dom}/{n} | | |",
@@ -123,7 +125,9 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
         f"scene: **{half}/{n}** scenes (shown variant); MSAA needing at least 10x our time for our "
         f"error on two thirds of the scenes: **{ten}/{n}**; our frontier dominating Dorn-only's "
         f"everywhere: **{dom}/{n}**; search (preparation + ours, validation and frontier timing "
-        f"included) within 10 minutes: **{quick}/{len(timed)}** scenes timed end to end.",
+        f"included) within 10 minutes: **{quick}/{len(timed)}** scenes timed end to end; the "
+        f"cost model's rank correlation with measured times at least 0.9 (the aim): "
+        f"**{ranked}/{len(validated)}** scenes.",
     ]
 
 

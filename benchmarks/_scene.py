@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import smoothjax
-from smoothjax.quality import adjust_variance, contains_monte_carlo, denoised_variants
+from smoothjax.quality import adjust_variance, adjustable_nodes, contains_monte_carlo, denoised_variants
 from smoothjax.render import (
     SIGMA_PX,
     l2_error,
@@ -178,7 +178,11 @@ def _improvements(bench: SceneBench, ours: list[Variant], ts, gt, stats: dict) -
     budget, extra = bench.budget, []
     by_error = sorted(ours, key=lambda v: v.error)
     adjusted = []
-    for v in by_error[: budget.adjust]:
+    # A point whose smoothed nodes all feed only variance-blind ones (a step of a no-AA
+    # program, say) has nothing to adjust: the next most accurate point takes its place.
+    adjustable = [v for v in by_error
+                  if adjustable_nodes(bench.timer.nodes, smoothjax.Policy.from_json(v.policy))]
+    for v in adjustable[: budget.adjust]:
         policy = smoothjax.Policy.from_json(v.policy)
         start = time.perf_counter()
         new_policy, info = adjust_variance(bench.fn, policy, ts.x, ts.y, ts.t, ts.ground_truth,
