@@ -199,8 +199,9 @@ def _one_run(records: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         return (f"All {len(records)} records are of one run: made by the same code (fingerprint "
                 f"`{meta['code']}`, commits {', '.join(commits)}) on this machine with this JAX and "
                 "these XLA flags.")
-    return (f"**Not one run**: the records of {', '.join(others)} were made by other code or "
-            f"elsewhere than this code (fingerprint `{meta['code']}`); commits {', '.join(commits)}.")
+    return (f"**Not one run**: the records of {', '.join(others)} were made by other code than "
+            f"this (fingerprint `{meta['code']}`) or on another machine; commits "
+            f"{', '.join(commits)}.")
 
 
 def _reused(meta: dict[str, Any]) -> str:
