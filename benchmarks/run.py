@@ -4,11 +4,14 @@
     python -m benchmarks.run --budget paper       # all 21 scenes at the paper's budget
     python -m benchmarks.run --scenes bricks fire_bumps --size 480x320 --out results/
     python -m benchmarks.run --gpu-report         # 1920 x 1080 frame times (on a GPU machine)
+    python -m benchmarks.run --budget paper --report-only   # the report of the records there are
 
 Per scene: the ground truth, no AA, MSAA, and the frontiers of ours and of the Dorn-only
 baseline; the time-against-error plot, the image row, EXR and PNG files, and a JSON record;
 then the markdown report over every finished scene. A finished scene is skipped on a rerun with
-the same budget and size, and a search killed midway resumes from its checkpoint.
+the same budget and size if the same code made it on the same machine (`_provenance.py`; other
+records are made again, so the records are always of one run), and a search killed midway
+resumes from its checkpoint.
 """
 
 from __future__ import annotations
