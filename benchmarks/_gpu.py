@@ -7,7 +7,6 @@ it at a tiny size) and says which device it measured.
 
 from __future__ import annotations
 
-import datetime
 import json
 import os
 import time
@@ -39,7 +38,7 @@ def gpu_report(out: Path, scenes=None, width: int = 1920, height: int = 1080,
     from smoothjax.render import l2_error, render, render_planar, time_render
     from smoothjax.scenes import get_scene
 
-    from ._provenance import machine
+    from ._provenance import machine, now
 
     start = time.perf_counter()
     rows = []
@@ -61,7 +60,7 @@ def gpu_report(out: Path, scenes=None, width: int = 1920, height: int = 1080,
                          "relative_time": timing.ratio, "error": l2_error(image, gt)})
             print(f"{name:14s} {label:28s} {timing.median_ms:9.2f} ms {timing.ratio:6.2f}x "
                   f"L2 {rows[-1]['error']:.4f}", flush=True)
-    meta = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+    meta = {"date": now(),
             "width": width, "height": height, "seconds": time.perf_counter() - start,
             "platform": jax.devices()[0].platform, **machine()}
     folder = out / "gpu"

@@ -27,7 +27,7 @@ from pathlib import Path
 from smoothjax._files import write_json_atomic
 
 from ._budget import BUDGETS, default_scenes
-from ._provenance import commit, machine, now, provenance, same_run
+from ._provenance import now, provenance, same_run
 
 DEFAULT_OUT = Path("benchmarks/results")
 
@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         elif record is not None and not same_run(record.get("made"), current):
             log("its record was made by other code or elsewhere (benchmarks/_provenance.py): running it again")
             record = None
-        if record is None and not args.report_only:
+        if record is None:
             _start_scene(out / "cache", f"{name}-{width}x{height}", current, fresh=args.fresh)
             record = run_scene(name, width, height, budget, out, time_budget=args.time_budget, log=log)
             record["made"] = provenance()
@@ -154,10 +154,10 @@ def main(argv: list[str] | None = None) -> int:
             f"{c['ours_over_msaa_error']:.2f}; MSAA time/ours {c['msaa_time_over_ours']:.1f}x")
     meta = {
         "command": "python -m benchmarks.run" + (" " + shlex.join(argv if argv is not None else sys.argv[1:])).rstrip(),
-        "date": now(), "commit": commit(), "code": current["code"],
+        **current, "date": now(),
         "budget": budget.name, "width": width, "height": height,
         "time_budget": args.time_budget, "seconds": time.perf_counter() - start,
-        "reused": reused, **machine(),
+        "reused": reused,
     }
     report = write_report(out / "report.md", records, meta)
     write_json_atomic(out / "run.json", {"meta": meta, "scenes": [r["scene"] for r in records]})
