@@ -18,6 +18,7 @@ import smoothjax
 from smoothjax.quality import adjust_variance, adjustable_nodes, contains_monte_carlo, denoised_variants
 from smoothjax.render import (
     SIGMA_PX,
+    default_block_rows,
     l2_error,
     pixel_grid,
     render_ground_truth,
@@ -128,18 +129,38 @@ class SceneBench:
                        policy.to_json() if policy is not None else None, note)
 
 
-def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant]):
+def search_stride(noaa_ms: float, budget: Budget, blocks: int) -> int:
+    """The block stride the search times programs at: the smallest at which no AA takes at most
+    `budget.search_frame_ms` (estimated as the whole frame's time over the stride), 1 for a
+    fast scene, at most `blocks` (one block of rows).
+
+    !!! Example
+        ```python
+        search_stride(206.0, BUDGETS["paper"], 40)  # 5: bricks' 206 ms frame, timed on 8 blocks
+        ```
+    """
+    if budget.search_frame_ms is None or noaa_ms <= budget.search_frame_ms:
+        return 1
+    return int(min(blocks, np.ceil(noaa_ms / budget.search_frame_ms)))
+
+
+def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], stride: int):
     train = (jnp.asarray(ts.x), jnp.asarray(ts.y), jnp.asarray(ts.t))
     target = tuple(jnp.asarray(ts.ground_truth[:, c]) for c in range(3))
     gx, gy = pixel_grid(bench.width, bench.height)
+    w, h = bench.width, bench.height
+    size = f"{w}x{h}" if stride == 1 else f"{w}x{h}-stride{stride}"
     return prepare(
         bench.fn, (SIGMA_PX, SIGMA_PX), train, argnums=(0, 1), target=target,
         loss=clipped_rmse, time_args=(gx, gy, jnp.zeros_like(gx)), key=KEY,
-        cache_dir=cache / f"{bench.name}-{bench.width}x{bench.height}",
-        timing_runs=bench.budget.timing_runs, frame=bench.frame,
+        cache_dir=cache / f"{bench.name}-{size}",
+        timing_runs=bench.budget.timing_runs,
+        frame=lambda fn: lambda: render_planar(fn, w, h, block_stride=stride),
         calibration=bench.budget.calibration, mixed_calibration=bench.budget.mixed_calibration,
-        # no AA and MSAA were just timed on this frame: the cost model's calibration reuses them
-        measured={("plain" if v.method == "no AA" else v.label): v.ms / 1e3 for v in measured},
+        # no AA and MSAA were just timed on this frame (when the search times whole frames):
+        # the cost model's calibration reuses them
+        measured={("plain" if v.method == "no AA" else v.label): v.ms / 1e3 for v in measured
+                  } if stride == 1 else None,
     )
 
 
@@ -231,8 +252,10 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
     msaa = [bench.variant("msaa", f"msaa{n}", bench.frame(bench.smoothed(p)), gt, p)
             for n in MSAA_COUNTS for p in [smoothjax.Policy.preset(f"msaa{n}")]]
 
-    log("search: preparing (nodes, correlations, evaluator, cost model)")
-    setup = _search_setup(bench, ts, cache, [noaa, *msaa])
+    stride = search_stride(noaa.ms, budget, -(-height // default_block_rows(width, height)))
+    log("search: preparing (nodes, correlations, evaluator, cost model)"
+        + (f"; programs timed on every {stride}th block of rows" if stride > 1 else ""))
+    setup = _search_setup(bench, ts, cache, [noaa, *msaa], stride)
     bench.timer = setup.timer
     searches = {}
 
@@ -290,7 +313,7 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
                 [v.point for v in ours_front], [v.point for v in dorn_front], 1.1),
         },
         "search": {
-            "prepare_s": setup.prepare_s, "ours_s": searches["ours"][1],
+            "prepare_s": setup.prepare_s, "ours_s": searches["ours"][1], "block_stride": stride,
             "dorn_s": searches["dorn"][1], "resumed": resumed, "evaluations": result.evaluations,
             "individuals": int(len(result.errors)), "shares": result.shares,
             "phases_s": result.phases_s,

@@ -5,7 +5,9 @@ Each equation is handled in one of four ways:
 2. control flow or a call -> its handler (`_rules/control.py`), which interprets the body inline;
 3. structural or linear in the operand pattern -> the exact rule, not a node;
 4. otherwise the equation is a *node*: the policy picks a family, and that family's rule runs
-   (static policy), or every applicable family runs and the genome selects (dynamic policy).
+   (static policy), or the genome selects it at run time (dynamic policy: a switch over the
+   node's families, and for Monte Carlo and quadrature over the count, so that an individual
+   of a population evaluated under `lax.map` runs only the rules it chose).
 
 Node ids are paths: the equation's position in the jaxpr, through every nested sub-jaxpr, plus the
 primitive name (`"7/jit/3:sin"`). They do not depend on shapes or on the order of tracing, so
@@ -436,6 +438,22 @@ def _select(index: Any, options: Sequence[Any]) -> Any:
     return lax.select_n(jnp.clip(index, 0, len(options) - 1).astype(jnp.int32), *options)
 
 
+def _count_branches(program_of_count: Sequence[int]) -> tuple[list[int], list[int]]:
+    """For a family whose program depends on the count gene: one representative count per
+    distinct program, and for every count the position of its program among them."""
+    programs = sorted(set(program_of_count))
+    return ([list(program_of_count).index(p) for p in programs],
+            [programs.index(p) for p in program_of_count])
+
+
+#: The families a dynamic node traces once per count: Monte Carlo (n samples) and quadrature
+#: (the Gauss-Hermite order of the count).
+COUNT_BRANCHES = {
+    "mc": _count_branches(SAMPLE_COUNTS),
+    "quadrature": _count_branches(QUADRATURE_ORDER_FOR_COUNT),
+}
+
+
 class Node:
     """One node being evaluated: its gene, and the services its family rules need."""
 
@@ -452,6 +470,7 @@ class Node:
         self.index = interp.recorded[self.path].index if interp.recorded is not None else None
         interp.visited.add(self.path)
         self.avals = _out_avals(eqn)
+        self._count: int | None = None  # the count branch being traced (`_with_count`)
 
     @property
     def dynamic(self) -> bool:
@@ -481,28 +500,28 @@ class Node:
             np.int32,
         )
         local = jnp.asarray(table)[self.gene.family]
-        # Everything the branches read from their inputs' caches is computed out here, so that no
-        # branch's trace leaves a value behind for another.
+        # What the branches read from their inputs' caches is computed out here, so that no
+        # branch's trace leaves a value behind for another; fresh Monte Carlo draws are not: they
+        # are made inside the Monte Carlo branch, uncached, so that an individual pays for them
+        # only where it chose Monte Carlo, and only for its own count.
         for v in invals:
             if is_random(v):
                 _ = v.std
                 if "mc" in names:
-                    fresh_samples(self.interp.seed, v, MAX_SAMPLES)
-        slot_shape = (MAX_SAMPLES,)
+                    ready_for_draws(v)
 
         def branch(name):
             def run():
-                outs = rules[name](self, *invals, **self.params)
-                packed = []
-                for k, out in enumerate(outs):
-                    aval = self.avals[k]
-                    samples = out.samples
-                    if samples is None:
-                        samples = jnp.zeros(slot_shape + tuple(aval.shape), aval.dtype)
-                    packed.append((out.mean, out.var, samples))
-                return packed
+                return self._packed(rules[name], invals)
 
-            return run
+            if name not in COUNT_BRANCHES:
+                return run
+            # A switch over the count too: only the chosen count's samples (or quadrature
+            # points) are computed, not those of the largest.
+            representatives, positions = COUNT_BRANCHES[name]
+            position = jnp.asarray(positions, jnp.int32)[self.gene.count]
+            counts = [self._with_count(c, run) for c in representatives]
+            return lambda: lax.switch(position, counts)
 
         if len(names) == 1:
             packed = branch(names[0])()
@@ -516,6 +535,34 @@ class Node:
             self.output(mean, var, k, samples=samples if "mc" in names else None, mc_n=mc_n)
             for k, (mean, var, samples) in enumerate(packed)
         ]
+
+    def _packed(self, rule: Callable, invals: list) -> list:
+        """A dynamic branch's outputs as (mean, variance, samples): samples in `MAX_SAMPLES`
+        slots, zero-padded (or all zeros for a family without samples), so every branch of the
+        switch returns the same shapes."""
+        packed = []
+        for k, out in enumerate(rule(self, *invals, **self.params)):
+            shape = tuple(self.avals[k].shape)
+            samples = out.samples
+            if samples is None:
+                samples = jnp.zeros((MAX_SAMPLES,) + shape, self.avals[k].dtype)
+            elif samples.shape[0] < MAX_SAMPLES:
+                pad = jnp.zeros((MAX_SAMPLES - samples.shape[0],) + shape, samples.dtype)
+                samples = jnp.concatenate([samples, pad])
+            packed.append((out.mean, out.var, samples))
+        return packed
+
+    def _with_count(self, count: int, run: Callable[[], Any]) -> Callable[[], Any]:
+        """`run` traced with the count gene fixed to `count` (a static number of sample slots),
+        as one branch of the switch over a dynamic gene's counts."""
+        def traced():
+            self._count = count
+            try:
+                return run()
+            finally:
+                self._count = None
+
+        return traced
 
     def output(self, mean: Any, var: Any, k: int = 0, *, samples=None, mc_n=None) -> Random:
         """A Random for output `k`, cast and broadcast to the output's shape."""
@@ -573,11 +620,15 @@ class Node:
     # -- Monte Carlo ------------------------------------------------------------------------
     @property
     def slots(self) -> int:
-        """How many sample slots the arrays have: n (static) or the maximum (dynamic)."""
-        return SAMPLE_COUNTS[self.gene.count] if not self.dynamic else MAX_SAMPLES
+        """How many sample slots a Monte Carlo rule draws: n, the count of a static gene or of
+        the branch being traced for a dynamic one (`_with_count`)."""
+        return self.n
 
     @property
     def n(self) -> Any:
+        """The sample count: a Python int (static gene, or inside a count branch), else traced."""
+        if self._count is not None:
+            return SAMPLE_COUNTS[self._count]
         if not self.dynamic:
             return SAMPLE_COUNTS[self.gene.count]
         return jnp.asarray(SAMPLE_COUNTS, jnp.int32)[self.gene.count]
@@ -588,34 +639,35 @@ class Node:
         draws from its fitted distribution otherwise. Freshness is True, False, or a traced
         flag (dynamic policies)."""
         slots = self.slots
-        fresh = fresh_samples(self.interp.seed, value, slots)
-        if value.samples is None or value.samples.shape[0] != slots:
+        # Inside a dynamic branch nothing is cached (see `evaluate`).
+        fresh = fresh_samples(self.interp.seed, value, slots, store=not self.dynamic)
+        if value.samples is None or value.samples.shape[0] < slots:
             return fresh, True
-        if not self.dynamic and not isinstance(value.mc_n, jax.core.Tracer):
-            if value.mc_n == self.n:
+        if not isinstance(value.mc_n, jax.core.Tracer):
+            if value.mc_n == self.n and value.samples.shape[0] == slots:
                 return value.samples, False
             return fresh, True
+        # A dynamic group's samples: zero-padded to MAX_SAMPLES slots, the first n its own.
         same = value.mc_n == self.n
-        return jnp.where(same, value.samples, fresh), ~same
+        return jnp.where(same, value.samples[:slots], fresh), ~same
 
     def sample_reduce(self, samples: Any) -> tuple[Any, Any]:
-        """(mean, biased variance) over the first n sample slots.
+        """(mean, biased variance) over the sample slots (n of them: a dynamic node's count
+        branches each draw their own n).
 
         Non-finite samples are left out (a sample of a fitted Gaussian can fall outside the domain
         of sqrt or log, which the true input distribution never reaches): the estimate is then
         that of the distribution conditioned on the domain. With no finite sample it is NaN."""
         if not jnp.issubdtype(samples.dtype, jnp.floating):
             samples = samples.astype(self.float_dtype)
-        valid = jnp.isfinite(samples)
-        if self.dynamic:
-            shape = (MAX_SAMPLES,) + (1,) * (samples.ndim - 1)
-            valid = valid & (jnp.arange(MAX_SAMPLES) < self.n).reshape(shape)
-        return masked_moments(samples, valid)
+        return masked_moments(samples, jnp.isfinite(samples))
 
     # -- quadrature -------------------------------------------------------------------------
     @property
     def quadrature_order(self) -> int | None:
         """The Gauss-Hermite order (static), or None for a dynamic gene (rules try each)."""
+        if self._count is not None:
+            return QUADRATURE_ORDER_FOR_COUNT[self._count]
         if self.dynamic:
             return None
         return QUADRATURE_ORDER_FOR_COUNT[self.gene.count]
@@ -661,12 +713,15 @@ class _DerivedDraws:
         self.eqn, self.invals = eqn, invals
         self.cache: dict[int, list] = {}
 
-    def draws(self, seed: Any, slots: int) -> list:
-        if slots not in self.cache:
-            args = [fresh_samples(seed, v, slots) if is_random(v) else v for v in self.invals]
-            axes = [0 if is_random(v) else None for v in self.invals]
-            self.cache[slots] = jax.vmap(lambda *a: bind(self.eqn, a), in_axes=axes)(*args)
-        return self.cache[slots]
+    def draws(self, seed: Any, slots: int, store: bool = True) -> list:
+        if slots in self.cache:
+            return self.cache[slots]
+        args = [fresh_samples(seed, v, slots, store) if is_random(v) else v for v in self.invals]
+        axes = [0 if is_random(v) else None for v in self.invals]
+        draws = jax.vmap(lambda *a: bind(self.eqn, a), in_axes=axes)(*args)
+        if store:
+            self.cache[slots] = draws
+        return draws
 
 
 def per_slot(fn: Callable, *slots: Any) -> Any:
@@ -681,17 +736,31 @@ def per_slot(fn: Callable, *slots: Any) -> Any:
     return lax.map(lambda zs: fn(*zs), slots)
 
 
-def fresh_samples(seed: Any, value: Random, slots: int) -> Any:
+def ready_for_draws(value: Random) -> None:
+    """Compute (and cache) what `fresh_samples` reads from `value`'s cache, and from the inputs
+    its draws are derived from, so that draws made inside a branch cache nothing."""
+    _ = value.std
+    if "fresh_from" in value.cache:
+        derived, _ = value.cache["fresh_from"]
+        for v in derived.invals:
+            if is_random(v):
+                ready_for_draws(v)
+
+
+def fresh_samples(seed: Any, value: Random, slots: int, store: bool = True) -> Any:
     """`slots` independent draws from a random value's fitted distribution: a Gaussian for a real
     value, a Bernoulli for a boolean (counter-based, `_random`); the first n draws do not depend on
-    how many slots there are, so the static and dynamic paths agree."""
+    how many slots there are, so the static and dynamic paths agree. `store`: keep the draws in
+    the value's cache (not from inside a branch of a dynamic node, whose tracers must not leak
+    into another branch)."""
     cache_key = ("fresh", slots)
     if cache_key in value.cache:
         return value.cache[cache_key]
     if "fresh_from" in value.cache:
         derived, k = value.cache["fresh_from"]
-        draws = derived.draws(seed, slots)[k]
-        value.cache[cache_key] = draws
+        draws = derived.draws(seed, slots, store)[k]
+        if store:
+            value.cache[cache_key] = draws
         return draws
     fdt = jnp.result_type(value.mean)
     z = normals(seed, value.uid, slots, value.shape, fdt)
@@ -702,5 +771,6 @@ def fresh_samples(seed: Any, value: Random, slots: int) -> Any:
     else:
         mean, std = value.mean, value.std
         draws = per_slot(lambda zk: (mean + std * zk).astype(value.dtype), z)
-    value.cache[cache_key] = draws
+    if store:
+        value.cache[cache_key] = draws
     return draws

@@ -196,3 +196,19 @@ def test_the_benchmark_renders_the_searchs_programs_without_compiling_them_again
         g[:, 2], g[1, 0], g[2, 0] = i % 5, (i // 5) % 8, i // 40
         bench.timer.program(g)
     assert bench.timer.program(genomes[0]) is not first
+
+
+@pytest.mark.parametrize("noaa_ms, frame_ms, expected", [
+    (10.0, 50.0, 1), (50.0, 50.0, 1), (51.0, 50.0, 2), (206.0, 50.0, 5), (1e5, 50.0, 40),
+    (206.0, None, 1),
+])
+def test_a_slow_scenes_search_times_a_strided_frame(noaa_ms, frame_ms, expected):
+    """The search times programs on every k-th block of rows, k the smallest stride at which no
+    AA takes at most `search_frame_ms`, and at most one block; fast scenes are timed whole."""
+    import dataclasses
+
+    from benchmarks._budget import BUDGETS
+    from benchmarks._scene import search_stride
+
+    budget = dataclasses.replace(BUDGETS["paper"], search_frame_ms=frame_ms)
+    assert search_stride(noaa_ms, budget, 40) == expected

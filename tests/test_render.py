@@ -79,6 +79,21 @@ def test_tiling_does_not_change_the_image():
     np.testing.assert_allclose(pts, a[yi, xi], atol=1e-5)
 
 
+@pytest.mark.parametrize("stride", [2, 3, 5])
+def test_block_stride_renders_every_kth_block_of_rows(stride):
+    """A strided frame (for timing a sample of a slow frame) holds exactly the rows of the
+    blocks it keeps, jitter included; a bad stride is refused."""
+    scene = get_scene("zigzag_bumps", width=40, height=23)
+    whole = [np.asarray(p) for p in render_planar(scene.fn, 40, 23, samples=4, sigma=0.5, block_rows=3)]
+    strided = [np.asarray(p) for p in render_planar(scene.fn, 40, 23, samples=4, sigma=0.5,
+                                                   block_rows=3, block_stride=stride)]
+    rows = [r for b in range(0, 8, stride) for r in range(3 * b, 3 * b + 3) if r < 23]
+    for w, s in zip(whole, strided):
+        np.testing.assert_allclose(s[: len(rows)], w[rows], atol=1e-6)
+    with pytest.raises(ValueError, match="block_stride"):
+        render_planar(scene.fn, 40, 23, block_stride=0)
+
+
 def test_jitter_statistics():
     n = 256
     img = render(coords, 32, 24, t=0.5, samples=n, sigma=0.5, seed=3)

@@ -84,9 +84,9 @@ def _accumulate(fn: PixelFn, xs: Any, ys: Any, t: Any, index: Any, samples: int,
     return tuple(a * inv for a in acc)  # type: ignore[return-value]
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 7, 9))
-def _impl(fn: PixelFn, width: int, height: int, grid_x: Any, grid_y: Any, t: Any, samples: Any,
-          sigma: float, seed: Any, block_rows: int) -> tuple[Any, Any, Any]:
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 8, 10))
+def _impl(fn: PixelFn, width: int, height: int, blocks: Any, grid_x: Any, grid_y: Any, t: Any,
+          samples: Any, sigma: float, seed: Any, block_rows: int) -> tuple[Any, Any, Any]:
     n_blocks = grid_x.shape[0]
     rows = jnp.arange(block_rows, dtype=jnp.int32)[:, None]
     cols = jnp.arange(width, dtype=jnp.int32)[None, :]
@@ -97,22 +97,24 @@ def _impl(fn: PixelFn, width: int, height: int, grid_x: Any, grid_y: Any, t: Any
         index = ((b * block_rows + rows) * width + cols).astype(jnp.uint32)
         return _accumulate(fn, xs, ys, t, index, samples, sigma, seed)
 
-    planes = lax.map(block, (jnp.arange(n_blocks, dtype=jnp.int32), grid_x, grid_y))
+    planes = lax.map(block, (blocks, grid_x, grid_y))
     return tuple(p.reshape(n_blocks * block_rows, width)[:height] for p in planes)  # type: ignore[return-value]
 
 
 @functools.lru_cache(maxsize=16)
-def _grids(width: int, height: int, block_rows: int) -> tuple[Any, Any]:
-    """The pixel coordinates as runtime arrays, (n_blocks, block_rows, W) each. They are passed
-    to the jitted renderer as arguments, not built inside it, so that XLA cannot exploit the
-    grid's structure (for instance hoisting a function of y alone out of the columns): every
-    pixel is evaluated as a pixel, as MSAA and the smoothed program must be, and timings compare
-    like with like."""
+def _grids(width: int, height: int, block_rows: int, stride: int = 1) -> tuple[Any, Any, Any]:
+    """The block numbers and pixel coordinates as runtime arrays ((n_blocks,) and (n_blocks,
+    block_rows, W)), every `stride`-th block. They are passed to the jitted renderer as
+    arguments, not built inside it, so that XLA cannot exploit the grid's structure (for
+    instance hoisting a function of y alone out of the columns): every pixel is evaluated as a
+    pixel, as MSAA and the smoothed program must be, and timings compare like with like."""
     n_blocks = -(-height // block_rows)
     ys, xs = np.meshgrid(np.arange(n_blocks * block_rows, dtype=np.float32),
                          np.arange(width, dtype=np.float32), indexing="ij")
     shape = (n_blocks, block_rows, width)
-    return jnp.asarray(xs.reshape(shape)), jnp.asarray(ys.reshape(shape))
+    blocks = np.arange(n_blocks, dtype=np.int32)[::stride]
+    return (jnp.asarray(blocks), jnp.asarray(xs.reshape(shape)[::stride]),
+            jnp.asarray(ys.reshape(shape)[::stride]))
 
 
 @functools.partial(jax.jit, static_argnums=(0, 6, 8))
@@ -180,17 +182,22 @@ def render_points(pixel_fn: PixelFn, x: Any, y: Any, t: Any = 0.0, *, samples: i
 
 def render_planar(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: float = 0.0, *,
                   samples: int = 1, sigma: float = 0.0, seed: int = 0,
-                  block_rows: int | None = None) -> tuple[Any, Any, Any]:
+                  block_rows: int | None = None, block_stride: int = 1) -> tuple[Any, Any, Any]:
     """Render a frame and return its three planes as jax arrays (for timing; see `render`).
 
-    **Arguments:** as for `render`.
+    **Arguments:** as for `render`, and `block_stride`: render only every `block_stride`-th
+    block of rows (a sample of the frame spread over its whole height, so that a slow program
+    is timed in a fraction of the time; its time is close to the whole frame's divided by the
+    stride, see `benchmarks/probe_block_stride.py`).
 
-    **Returns:** `(r, g, b)`, three (H, W) float32 jax arrays (not yet transferred or stacked).
+    **Returns:** `(r, g, b)`, three (H, W) float32 jax arrays (not yet transferred or stacked);
+    with a stride, the rows of the blocks rendered.
 
     !!! Example
         ```python
         r, g, b = render_planar(scene.fn, 480, 320)
         jax.block_until_ready((r, g, b))
+        render_planar(scene.fn, 480, 320, block_stride=4)  # a quarter of the blocks, for timing
         ```
     """
     _check_size(width, height)
@@ -202,9 +209,11 @@ def render_planar(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: flo
     if rows < 1:
         raise ValueError(f"block_rows must be at least 1, got {block_rows}")
     rows = min(rows, int(height))
-    gx, gy = _grids(int(width), int(height), rows)
-    return _impl(pixel_fn, int(width), int(height), gx, gy, t, jnp.int32(samples), float(sigma),
-                 jnp.uint32(seed & 0xFFFFFFFF), rows)
+    if int(block_stride) != block_stride or block_stride < 1:
+        raise ValueError(f"block_stride must be a positive integer, got {block_stride}")
+    blocks, gx, gy = _grids(int(width), int(height), rows, int(block_stride))
+    return _impl(pixel_fn, int(width), int(height), blocks, gx, gy, t, jnp.int32(samples),
+                 float(sigma), jnp.uint32(seed & 0xFFFFFFFF), rows)
 
 
 def render(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: float = 0.0, *,
