@@ -6,8 +6,8 @@ Each equation is handled in one of four ways:
 3. structural or linear in the operand pattern -> the exact rule, not a node;
 4. otherwise the equation is a *node*: the policy picks a family, and that family's rule runs
    (static policy), or the genome selects it at run time (dynamic policy: a switch over the
-   node's families, and for Monte Carlo and quadrature over the count, so that an individual
-   of a population evaluated under `lax.map` runs only the rules it chose).
+   node's families, and for quadrature over the count, so that an individual of a population
+   evaluated under `lax.map` runs only the rules it chose).
 
 Node ids are paths: the equation's position in the jaxpr, through every nested sub-jaxpr, plus the
 primitive name (`"7/jit/3:sin"`). They do not depend on shapes or on the order of tracing, so
@@ -446,10 +446,12 @@ def _count_branches(program_of_count: Sequence[int]) -> tuple[list[int], list[in
             [programs.index(p) for p in program_of_count])
 
 
-#: The families a dynamic node traces once per count: Monte Carlo (n samples) and quadrature
-#: (the Gauss-Hermite order of the count).
+#: The families a dynamic node traces once per count, in a switch, so that only the chosen
+#: count's work runs: quadrature (the Gauss-Hermite order of the count). Monte Carlo is traced
+#: once with the largest count and uses the first n slots: a branch per count cost more
+#: compilation than it saved (`benchmarks/probe_population.py`: fire_ripples' population
+#: program compiled in 183 s instead of 75 s, for 1.1 s instead of 1.9 s an evaluation).
 COUNT_BRANCHES = {
-    "mc": _count_branches(SAMPLE_COUNTS),
     "quadrature": _count_branches(QUADRATURE_ORDER_FOR_COUNT),
 }
 
@@ -503,7 +505,7 @@ class Node:
         # What the branches read from their inputs' caches is computed out here, so that no
         # branch's trace leaves a value behind for another; fresh Monte Carlo draws are not: they
         # are made inside the Monte Carlo branch, uncached, so that an individual pays for them
-        # only where it chose Monte Carlo, and only for its own count.
+        # only where it chose Monte Carlo.
         for v in invals:
             if is_random(v):
                 _ = v.std
@@ -516,8 +518,8 @@ class Node:
 
             if name not in COUNT_BRANCHES:
                 return run
-            # A switch over the count too: only the chosen count's samples (or quadrature
-            # points) are computed, not those of the largest.
+            # A switch over the count too: only the chosen order's quadrature points are
+            # computed, not every order's.
             representatives, positions = COUNT_BRANCHES[name]
             position = jnp.asarray(positions, jnp.int32)[self.gene.count]
             counts = [self._with_count(c, run) for c in representatives]
@@ -538,23 +540,20 @@ class Node:
 
     def _packed(self, rule: Callable, invals: list) -> list:
         """A dynamic branch's outputs as (mean, variance, samples): samples in `MAX_SAMPLES`
-        slots, zero-padded (or all zeros for a family without samples), so every branch of the
-        switch returns the same shapes."""
+        slots (zeros for a family without samples), so every branch of the switch returns the
+        same shapes."""
         packed = []
         for k, out in enumerate(rule(self, *invals, **self.params)):
             shape = tuple(self.avals[k].shape)
             samples = out.samples
             if samples is None:
                 samples = jnp.zeros((MAX_SAMPLES,) + shape, self.avals[k].dtype)
-            elif samples.shape[0] < MAX_SAMPLES:
-                pad = jnp.zeros((MAX_SAMPLES - samples.shape[0],) + shape, samples.dtype)
-                samples = jnp.concatenate([samples, pad])
             packed.append((out.mean, out.var, samples))
         return packed
 
     def _with_count(self, count: int, run: Callable[[], Any]) -> Callable[[], Any]:
-        """`run` traced with the count gene fixed to `count` (a static number of sample slots),
-        as one branch of the switch over a dynamic gene's counts."""
+        """`run` traced with the count gene fixed to `count` (the rule takes its static path),
+        as one branch of the switch over a dynamic gene's counts (`COUNT_BRANCHES`)."""
         def traced():
             self._count = count
             try:
@@ -620,15 +619,11 @@ class Node:
     # -- Monte Carlo ------------------------------------------------------------------------
     @property
     def slots(self) -> int:
-        """How many sample slots a Monte Carlo rule draws: n, the count of a static gene or of
-        the branch being traced for a dynamic one (`_with_count`)."""
-        return self.n
+        """How many sample slots the arrays have: n (static) or the maximum (dynamic)."""
+        return SAMPLE_COUNTS[self.gene.count] if not self.dynamic else MAX_SAMPLES
 
     @property
     def n(self) -> Any:
-        """The sample count: a Python int (static gene, or inside a count branch), else traced."""
-        if self._count is not None:
-            return SAMPLE_COUNTS[self._count]
         if not self.dynamic:
             return SAMPLE_COUNTS[self.gene.count]
         return jnp.asarray(SAMPLE_COUNTS, jnp.int32)[self.gene.count]
@@ -637,35 +632,37 @@ class Node:
         """Samples of a random input, and whether they are fresh: its group's samples when it
         comes from a Monte Carlo node with the same count (connected nodes share samples), fresh
         draws from its fitted distribution otherwise. Freshness is True, False, or a traced
-        flag (dynamic policies)."""
+        flag (dynamic policies, whose draws are made inside a branch and not cached)."""
         slots = self.slots
-        # Inside a dynamic branch nothing is cached (see `evaluate`).
         fresh = fresh_samples(self.interp.seed, value, slots, store=not self.dynamic)
-        if value.samples is None or value.samples.shape[0] < slots:
+        if value.samples is None or value.samples.shape[0] != slots:
             return fresh, True
-        if not isinstance(value.mc_n, jax.core.Tracer):
-            if value.mc_n == self.n and value.samples.shape[0] == slots:
+        if not self.dynamic and not isinstance(value.mc_n, jax.core.Tracer):
+            if value.mc_n == self.n:
                 return value.samples, False
             return fresh, True
-        # A dynamic group's samples: zero-padded to MAX_SAMPLES slots, the first n its own.
         same = value.mc_n == self.n
-        return jnp.where(same, value.samples[:slots], fresh), ~same
+        return jnp.where(same, value.samples, fresh), ~same
 
     def sample_reduce(self, samples: Any) -> tuple[Any, Any]:
-        """(mean, biased variance) over the sample slots (n of them: a dynamic node's count
-        branches each draw their own n).
+        """(mean, biased variance) over the first n sample slots.
 
         Non-finite samples are left out (a sample of a fitted Gaussian can fall outside the domain
         of sqrt or log, which the true input distribution never reaches): the estimate is then
         that of the distribution conditioned on the domain. With no finite sample it is NaN."""
         if not jnp.issubdtype(samples.dtype, jnp.floating):
             samples = samples.astype(self.float_dtype)
-        return masked_moments(samples, jnp.isfinite(samples))
+        valid = jnp.isfinite(samples)
+        if self.dynamic:
+            shape = (MAX_SAMPLES,) + (1,) * (samples.ndim - 1)
+            valid = valid & (jnp.arange(MAX_SAMPLES) < self.n).reshape(shape)
+        return masked_moments(samples, valid)
 
     # -- quadrature -------------------------------------------------------------------------
     @property
     def quadrature_order(self) -> int | None:
-        """The Gauss-Hermite order (static), or None for a dynamic gene (rules try each)."""
+        """The Gauss-Hermite order (a static gene, or a dynamic one's count branch), or None
+        for a dynamic gene outside one (rules try each)."""
         if self._count is not None:
             return QUADRATURE_ORDER_FOR_COUNT[self._count]
         if self.dynamic:
