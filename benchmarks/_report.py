@@ -102,7 +102,7 @@ def _phases(r: dict[str, Any]) -> str:
     if not p:
         return ""
     stride = r["search"].get("block_stride", 1)
-    where = f" on every {stride}th block of rows" if stride > 1 else ""
+    where = f" on one block of rows in {stride}" if stride > 1 else ""
     return (f"; genetic search {p['genetic']:.0f} s, cost-model validation {p['validation']:.0f} s, "
             f"frontier timing {p['retime']:.0f} s, {p['timed']} programs timed{where}")
 

@@ -254,7 +254,7 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
 
     stride = search_stride(noaa.ms, budget, -(-height // default_block_rows(width, height)))
     log("search: preparing (nodes, correlations, evaluator, cost model)"
-        + (f"; programs timed on every {stride}th block of rows" if stride > 1 else ""))
+        + (f"; programs timed on one block of rows in {stride}" if stride > 1 else ""))
     setup = _search_setup(bench, ts, cache, [noaa, *msaa], stride)
     bench.timer = setup.timer
     searches = {}

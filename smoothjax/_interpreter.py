@@ -449,8 +449,9 @@ def _count_branches(program_of_count: Sequence[int]) -> tuple[list[int], list[in
 #: The families a dynamic node traces once per count, in a switch, so that only the chosen
 #: count's work runs: quadrature (the Gauss-Hermite order of the count). Monte Carlo is traced
 #: once with the largest count and uses the first n slots: a branch per count cost more
-#: compilation than it saved (`benchmarks/probe_population.py`: fire_ripples' population
-#: program compiled in 183 s instead of 75 s, for 1.1 s instead of 1.9 s an evaluation).
+#: compilation than it saved (`benchmarks/probe_population.py` on fire_ripples, with another
+#: benchmark running beside it: the population program's first call took 183 s instead of
+#: 75 s, for 1.1 s instead of 1.9 s an evaluation).
 COUNT_BRANCHES = {
     "quadrature": _count_branches(QUADRATURE_ORDER_FOR_COUNT),
 }
