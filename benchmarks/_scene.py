@@ -96,10 +96,11 @@ class SceneBench:
         self._by_policy: dict[str, tuple[np.ndarray, float, float]] = {}
         self.timer = None  # the search's StaticTimer, once prepared (its programs are reused)
 
-    def frame(self, fn: Callable, samples: int = 1) -> Callable[[], Any]:
+    def frame(self, fn: Callable, samples: int = 1, block_stride: int = 1) -> Callable[[], Any]:
         w, h = self.width, self.height
         sigma = SIGMA_PX if samples > 1 else 0.0
-        return lambda: render_planar(fn, w, h, samples=samples, sigma=sigma)
+        return lambda: render_planar(fn, w, h, samples=samples, sigma=sigma,
+                                     block_stride=block_stride)
 
     def timed(self, call: Callable[[], Any], label: str) -> tuple[np.ndarray, float, float]:
         timing = time_render(call, label=label, runs=self.budget.timing_runs,
@@ -148,14 +149,13 @@ def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], s
     train = (jnp.asarray(ts.x), jnp.asarray(ts.y), jnp.asarray(ts.t))
     target = tuple(jnp.asarray(ts.ground_truth[:, c]) for c in range(3))
     gx, gy = pixel_grid(bench.width, bench.height)
-    w, h = bench.width, bench.height
-    size = f"{w}x{h}" if stride == 1 else f"{w}x{h}-stride{stride}"
+    size = f"{bench.width}x{bench.height}" + (f"-stride{stride}" if stride > 1 else "")
     return prepare(
         bench.fn, (SIGMA_PX, SIGMA_PX), train, argnums=(0, 1), target=target,
         loss=clipped_rmse, time_args=(gx, gy, jnp.zeros_like(gx)), key=KEY,
         cache_dir=cache / f"{bench.name}-{size}",
         timing_runs=bench.budget.timing_runs,
-        frame=lambda fn: lambda: render_planar(fn, w, h, block_stride=stride),
+        frame=lambda fn: bench.frame(fn, block_stride=stride),
         calibration=bench.budget.calibration, mixed_calibration=bench.budget.mixed_calibration,
         # no AA and MSAA were just timed on this frame (when the search times whole frames):
         # the cost model's calibration reuses them

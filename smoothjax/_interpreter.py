@@ -520,7 +520,7 @@ class Node:
             if name not in COUNT_BRANCHES:
                 return run
             # A switch over the count too: only the chosen order's quadrature points are
-            # computed, not every order's.
+            # computed (the rule itself only ever sees a static order).
             representatives, positions = COUNT_BRANCHES[name]
             position = jnp.asarray(positions, jnp.int32)[self.gene.count]
             counts = [self._with_count(c, run) for c in representatives]
@@ -661,20 +661,11 @@ class Node:
 
     # -- quadrature -------------------------------------------------------------------------
     @property
-    def quadrature_order(self) -> int | None:
-        """The Gauss-Hermite order (a static gene, or a dynamic one's count branch), or None
-        for a dynamic gene outside one (rules try each)."""
-        if self._count is not None:
-            return QUADRATURE_ORDER_FOR_COUNT[self._count]
-        if self.dynamic:
-            return None
-        return QUADRATURE_ORDER_FOR_COUNT[self.gene.count]
-
-    def select_by_count(self, by_order: dict[int, Any]) -> Any:
-        """Pick the per-order results of a dynamic quadrature rule by the count gene."""
-        orders = sorted(by_order)
-        table = jnp.asarray([orders.index(k) for k in QUADRATURE_ORDER_FOR_COUNT], jnp.int32)
-        return _select(table[self.gene.count], [by_order[k] for k in orders])
+    def quadrature_order(self) -> int:
+        """The Gauss-Hermite order of the count gene: a static gene's, or for a dynamic gene
+        that of the count branch being traced (`COUNT_BRANCHES`)."""
+        count = self._count if self._count is not None else self.gene.count
+        return QUADRATURE_ORDER_FOR_COUNT[count]
 
 
 def _sum_slots(x: Any) -> Any:

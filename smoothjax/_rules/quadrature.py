@@ -9,7 +9,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._math import hermite_nodes, safe_sqrt
-from .._policy import QUADRATURE_ORDERS
 from .._interpreter import masked_moments, per_slot
 from .._registry import register_generic_family
 from .._values import is_random
@@ -50,13 +49,7 @@ def _moments(node, invals, k):
 
 
 def quadrature_rule(node, *invals, **params):
-    k = node.quadrature_order
-    if k is not None:
-        return [node.output(*_moments(node, invals, k))]
-    by_order = {order: _moments(node, invals, order) for order in QUADRATURE_ORDERS}
-    mean = node.select_by_count({o: m for o, (m, _) in by_order.items()})
-    var = node.select_by_count({o: v for o, (_, v) in by_order.items()})
-    return [node.output(mean, var)]
+    return [node.output(*_moments(node, invals, node.quadrature_order))]
 
 
 def _applies(entry, invals):
