@@ -61,10 +61,13 @@ def msaa_time_for(msaa: Sequence[Point], error: float) -> tuple[float, bool]:
     return t_last * (e_last / error) ** 2, True
 
 
-def dominates(ours: Sequence[Point], theirs: Sequence[Point], time_slack: float = 1.0) -> bool:
+def dominates(ours: Sequence[Point], theirs: Sequence[Point], time_slack: float = 1.0,
+              error_slack: float = 0.0) -> bool:
     """True when every point of `theirs` has a point of `ours` at most `time_slack` times its
-    time and at most its error."""
-    return all(any(t <= time_slack * tb and e <= eb for t, e in ours) for tb, eb in theirs)
+    time and at most `1 + error_slack` times its error (slacks above their defaults count
+    differences within measurement noise as ties)."""
+    return all(any(t <= time_slack * tb and e <= (1 + error_slack) * eb for t, e in ours)
+               for tb, eb in theirs)
 
 
 def choose_within(points: Sequence[Point], time_budget: float) -> int:

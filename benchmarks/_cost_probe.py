@@ -42,7 +42,11 @@ def _measured(name, width, height, out, budget, source):
     head = (gx[:64], gy[:64], jnp.zeros_like(gx)[:64])
     costs = smoothjax.node_costs(scene.fn, *head, sigma=(SIGMA_PX, SIGMA_PX), argnums=(0, 1))
     nodes = list(costs.nodes)
-    cache = out / "cache" / f"{name}-{width}x{height}" / f"timings-{smoothjax.fingerprint(nodes)}.json"
+    # A search that timed its programs on every k-th block of rows kept them apart.
+    record = out / "scenes" / f"{name}.json"
+    stride = json.loads(record.read_text())["search"].get("block_stride", 1) if record.exists() else 1
+    folder = f"{name}-{width}x{height}" + (f"-stride{stride}" if stride > 1 else "")
+    cache = out / "cache" / folder / f"timings-{smoothjax.fingerprint(nodes)}.json"
     timer = StaticTimer(scene.fn, SIGMA_PX, (0, 1), head, nodes, cache_path=cache, source=source)
     plain = timer.cached_seconds(None)
     if plain is None:
@@ -61,12 +65,13 @@ def _measured(name, width, height, out, budget, source):
     return scene, head, costs, plain, [r for r in rows if r[2] is not None]
 
 
-def _nonnegative_fit(x, y, fit):
-    """Least squares with an intercept and non-negative slopes on the rows `fit`; predictions
-    for every row."""
+def _nonnegative_fit(x, y, fit, relative=False):
+    """Least squares with an intercept and non-negative slopes on the rows `fit` (of the
+    residuals relative to `y` when `relative`); predictions for every row."""
     design = np.hstack([np.ones((len(x), 1)), x])
     scale = design[fit].max(0) + 1e-12
-    coef, _ = nnls(design[fit] / scale, y[fit])
+    weight = 1.0 / y[fit] if relative else np.ones(int(fit.sum()))
+    coef, _ = nnls(design[fit] / scale * weight[:, None], y[fit] * weight)
     return design @ (coef / scale)
 
 
@@ -106,8 +111,9 @@ def _attributed(jaxpr):
     return priced
 
 
-def report(name: str, out, budget, trace: bool, source: str | None) -> None:
-    """Print the Spearman correlations of the module docstring of `probe_cost_model`."""
+def report(name: str, out, budget, trace: bool, source: str | None) -> dict[str, float]:
+    """Print (and return) the Spearman correlations of the module docstring of
+    `probe_cost_model`."""
     scene, head, costs, plain, rows = _measured(name, 480, 320, out, budget, source)
     groups = np.array([r[0] for r in rows])
     genomes = np.stack([r[1] for r in rows])
@@ -116,11 +122,12 @@ def report(name: str, out, budget, trace: bool, source: str | None) -> None:
     print(f"{name}: {cal.sum()} presets, {val.sum()} validation and {(~cal & ~val).sum()} other "
           f"timed programs; validation times {seconds[val].min() / plain:.1f}x-"
           f"{seconds[val].max() / plain:.1f}x no AA")
+    found = {}
     record = out / "scenes" / f"{name}.json"
     if record.exists():
         label = "the report's figure (the search's model)"
-        print(f"  {label:50s} Spearman "
-              f"{json.loads(record.read_text())['search']['cost_model']['spearman']:.3f}")
+        found[label] = json.loads(record.read_text())["search"]["cost_model"]["spearman"]
+        print(f"  {label:50s} Spearman {found[label]:.3f}")
     on_validation = {"priced operations, table": costs.of(genomes[val])}
     if trace:
         traced = _traced_ops(scene, costs, genomes[val], head)
@@ -131,20 +138,35 @@ def report(name: str, out, budget, trace: bool, source: str | None) -> None:
                                                            costs.mc_boundaries(genomes)])}
     for label, x in regressors.items():
         on_validation[f"{label}, fitted to the presets"] = _nonnegative_fit(x, seconds, cal)[val]
+        on_validation[f"{label}, relative, fitted to the presets"] = _nonnegative_fit(
+            x, seconds, cal, relative=True)[val]
         on_validation[f"{label}, leave one out"] = _leave_one_out(x, seconds, val)
     for label, predicted in on_validation.items():
-        print(f"  {label:50s} Spearman {spearman(predicted, seconds[val]):.3f}")
+        found[label] = spearman(predicted, seconds[val])
+        print(f"  {label:50s} Spearman {found[label]:.3f}")
     print(f"  fitted to the presets and {EXTRA} validation programs, on the other "
           f"{val.sum() - EXTRA} (mean of {SPLITS} random draws):")
     draws = {"per family, presets only": [], "per family": [], "per family + mc boundaries": [],
-             "this code's CostModel": []}
+             "per family + mc boundaries, relative": [], "this code's CostModel": []}
     for fit, held in _splits(cal, val, np.random.default_rng(0)):
         draws["per family, presets only"].append(
             spearman(_nonnegative_fit(regressors["per family"], seconds, cal)[held], seconds[held]))
         for label in ("per family", "per family + mc boundaries"):
             predicted = _nonnegative_fit(regressors[label], seconds, fit)[held]
             draws[label].append(spearman(predicted, seconds[held]))
+        predicted = _nonnegative_fit(regressors["per family + mc boundaries"], seconds, fit, relative=True)
+        draws["per family + mc boundaries, relative"].append(spearman(predicted[held], seconds[held]))
         model = CostModel.fit(costs, plain, list(genomes[fit]), list(seconds[fit]))
         draws["this code's CostModel"].append(spearman(model.seconds(genomes[held]), seconds[held]))
     for label, values in draws.items():
+        found[f"{label} (presets + {EXTRA})"] = float(np.mean(values))
         print(f"  {label:50s} Spearman {np.mean(values):.3f}")
+    return found
+
+
+def summary(found: dict[str, dict[str, float]]) -> None:
+    """Each correlation's mean over the scenes, and on how many it reaches 0.9 (the aim)."""
+    print(f"over {len(found)} scenes: mean Spearman (scenes at 0.9 or more)")
+    for label in next(iter(found.values())):
+        values = [f[label] for f in found.values() if label in f]
+        print(f"  {label:65s} {np.mean(values):.3f} ({sum(v >= 0.9 for v in values)}/{len(values)})")

@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
+from ._compare import dominates
 from ._paper import PAPER_RESULTS, paper_ratios
 from ._provenance import same_run
 
@@ -70,9 +71,41 @@ def scene_row(r: dict[str, Any]) -> str:
         f"{m['label']} {_fmt_t(m['relative_time'])} {m['error']:.3f} | "
         f"{c['ours_over_msaa_error']:.2f} ({c['best_ours_over_msaa_error']:.2f}) | "
         f"{_flag(c['msaa_time_over_ours'], c['msaa_time_extrapolated'])} | "
-        f"{'yes' if c['dominates_dorn'] else ('within 10%' if c['dominates_dorn_within_10pct_time'] else 'no')} | "
+        f"{_dominance(r)} | "
         f"{_search_time(r)} | {spear} |"
     )
+
+
+#: Differences counted as ties in the dominance column: repeated timings of one program on this
+#: CPU spread by several percent, and 0.5% of an error of 0.2 is a quarter of an 8-bit grey level.
+TIE_TIME, TIE_ERROR = 1.1, 0.005
+
+
+def _dominance(r: dict[str, Any]) -> str:
+    """'yes' when our frontier dominates Dorn-only's; 'tie' when it does once timings within
+    10% and errors within 0.5% count as equal; else 'no'."""
+    if r["comparison"]["dominates_dorn"]:
+        return "yes"
+    ours, dorn = ([(v["relative_time"], v["error"]) for v in r[k]] for k in ("ours", "dorn"))
+    return "tie" if dominates(ours, dorn, TIE_TIME, TIE_ERROR) else "no"
+
+
+def _undominated_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Each Dorn-only point our frontier does not dominate, beside no AA's error and the fastest
+    of our points within `TIE_ERROR` of its error."""
+    lines = ["| scene | Dorn point (time, L2) | L2 below no AA's (relative) | our fastest within "
+             f"{TIE_ERROR:.1%} of its L2 (time, L2) |", "|---|---|---|---|"]
+    for r in records:
+        ours = [(v["relative_time"], v["error"]) for v in r["ours"]]
+        for v in r["dorn"]:
+            t, e = v["relative_time"], v["error"]
+            if dominates(ours, [(t, e)]):
+                continue
+            near = min((p for p in ours if p[1] <= (1 + TIE_ERROR) * e), default=None)
+            ours_text = f"{near[0]:.3f}x {near[1]:.5f}" if near else "none"
+            lines.append(f"| {r['scene']} | {t:.3f}x {e:.5f} | "
+                         f"{(r['no_aa']['error'] - e) / r['no_aa']['error']:.1e} | {ours_text} |")
+    return lines
 
 
 def _search_time(r: dict[str, Any]) -> str:
@@ -115,6 +148,7 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
     half = sum(x <= 0.5 for x in ratios)
     ten = sum(x >= 10 for x in times)
     dom = sum(r["comparison"]["dominates_dorn"] for r in records)
+    ties = sum(_dominance(r) == "tie" for r in records)
     timed = [r for r in records if not r["search"].get("resumed")]
     quick = sum(_search_seconds(r) <= 600 for r in timed)
     validated = [r["search"]["cost_model"]["spearman"] for r in records if r["search"].get("cost_model")]
@@ -126,7 +160,10 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
         "Targets (reported, not asserted): our error at most half of MSAA's at equal time on every "
         f"scene: **{half}/{n}** scenes (shown variant); MSAA needing at least 10x our time for our "
         f"error on two thirds of the scenes: **{ten}/{n}**; our frontier dominating Dorn-only's "
-        f"everywhere: **{dom}/{n}**; search (preparation + ours, validation and frontier timing "
+        f"everywhere: **{dom}/{n}** (and {ties} more, 'tie' in the table, where each Dorn point "
+        f"is matched by one of ours at most {TIE_TIME - 1:.0%} slower and at most {TIE_ERROR:.1%} "
+        f"less accurate: repeated timings of one program spread by several percent, and 0.5% of "
+        f"an error of 0.2 is a quarter of an 8-bit grey level); search (preparation + ours, validation and frontier timing "
         f"included) within 10 minutes: **{quick}/{len(timed)}** scenes timed end to end; the "
         f"cost model's rank correlation with measured times at least 0.9 (the aim): "
         f"**{ranked}/{len(validated)}** scenes.",
@@ -184,23 +221,35 @@ def _improvement_lines(records: list[dict[str, Any]]) -> list[str]:
             lines.append(
                 f"| {r['scene']} | {a['label']} | {a['training_before']:.4f} -> {a['training_after']:.4f} "
                 f"| {a['image_before']:.4f} -> {a['image_after']:.4f} | {a['groups']} | {a['steps']} |")
-    lines += ["", "| scene | variant | h | time | image L2 before -> after |", "|---|---|---|---|---|"]
+    denoised = [d for r in records for d in r.get("denoised", [])]
+    better = sum(d["error"] < d["before"] for d in denoised)
+    lines += ["", f"Denoising lowered the image error of {better} of {len(denoised)} variants; one no "
+              "more accurate than its input is dominated by it (it costs the input's render and "
+              "more) and, in records that say 'not timed', was not timed.", "",
+              "| scene | variant | h | time | image L2 before -> after |", "|---|---|---|---|---|"]
     for r in records:
         for d in r.get("denoised", []):
-            lines.append(f"| {r['scene']} | {d['label']} | {d['h']:g} | {_fmt_t(d['relative_time'])} "
+            time = "not timed" if d["relative_time"] is None else _fmt_t(d["relative_time"])
+            lines.append(f"| {r['scene']} | {d['label']} | {d['h']:g} | {time} "
                          f"| {d['before']:.4f} -> {d['error']:.4f} |")
     return lines
 
 
 def _one_run(records: list[dict[str, Any]], meta: dict[str, Any]) -> str:
-    """Whether the records are one run: made by this code on this machine, with this JAX and
-    these XLA flags (`benchmarks/_provenance.py`), and which records were not."""
-    others = [r["scene"] for r in records if not same_run(r.get("made"), meta)]
+    """Whether the records are one run: made by one code on one machine, with one JAX and one
+    set of XLA flags (`benchmarks/_provenance.py`), whether that is this checkout's code, and
+    which records are of other runs."""
     commits = sorted({r["made"]["commit"] for r in records if r.get("made")})
+    others = [r["scene"] for r in records if not same_run(r.get("made"), meta)]
     if not others:
         return (f"All {len(records)} records are of one run: made by the same code (fingerprint "
                 f"`{meta['code']}`, commits {', '.join(commits)}) on this machine with this JAX and "
                 "these XLA flags.")
+    first = records[0].get("made")
+    if first and all(same_run(r.get("made"), first) for r in records):
+        return (f"All {len(records)} records are of one run, made by code `{first['code']}` "
+                f"(commits {', '.join(commits)}) with JAX {first['jax_version']}: **not this "
+                f"checkout's code** (`{meta['code']}`), which a new run would remake them with.")
     return (f"**Not one run**: the records of {', '.join(others)} were made by other code than "
             f"this (fingerprint `{meta['code']}`) or on another machine; commits "
             f"{', '.join(commits)}.")
@@ -244,6 +293,7 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
               "variants of this run (paper times are relative to its own no AA).", ""]
     lines += _paper_table(records)
     lines += ["", "## Families on our frontiers (the paper's Table 2)", ""] + _shares(records)
+    lines += ["", "## Dorn-only points our frontier does not dominate", ""] + _undominated_lines(records)
     lines += ["", "## Variance adjustment (D10) and denoised variants (D11)", ""]
     lines += _improvement_lines(records)
     lines += ["", "## Per scene", ""]

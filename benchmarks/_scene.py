@@ -223,12 +223,15 @@ def _improvements(bench: SceneBench, ours: list[Variant], ts, gt, stats: dict) -
     mc = [v for v in by_error if contains_monte_carlo(smoothjax.Policy.from_json(v.policy))]
     for v in mc[: budget.denoise]:
         call = bench.frame(bench.smoothed(smoothjax.Policy.from_json(v.policy)))
-        for d in denoised_variants(call, budget.denoise_hs, reference=gt,
+        # A denoised variant no more accurate than v is dominated by v: it is not timed.
+        for d in denoised_variants(call, budget.denoise_hs, reference=gt, time_below=v.error,
                                    baseline=bench.plain_call, runs=budget.timing_runs):
-            extra.append(Variant("ours", f"{v.label}+nlm{d.h:g}", float(d.timing.ratio),
-                                 d.timing.median_ms, float(d.error), None, v.policy,
-                                 v.note + f" + denoise h={d.h:g}"))
-            denoised.append({"label": v.label, "h": d.h, "relative_time": d.timing.ratio,
+            ratio = None if d.timing is None else float(d.timing.ratio)
+            if d.timing is not None:
+                extra.append(Variant("ours", f"{v.label}+nlm{d.h:g}", ratio, d.timing.median_ms,
+                                     float(d.error), None, v.policy,
+                                     v.note + f" + denoise h={d.h:g}"))
+            denoised.append({"label": v.label, "h": d.h, "relative_time": ratio,
                              "error": d.error, "before": v.error})
     stats["denoised"] = denoised
     return extra

@@ -15,6 +15,7 @@ Spearman correlation with the measured times, on the validation individuals, of
   a few mixed programs, `prepare(mixed_calibration=6)`, is expected to give).
 
     python -m benchmarks.probe_cost_model checkerboard_bumps --commit 846d70b
+    python -m benchmarks.probe_cost_model all --commit 098e3d8   # every scene, then the means
 """
 import argparse
 from pathlib import Path
@@ -25,7 +26,7 @@ from .run import _wants_multi_output_fusion
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("scene")
+    parser.add_argument("scene", help="a scene with a record in OUT/scenes, or 'all'")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/paper"))
     parser.add_argument("--budget", default="paper", choices=sorted(BUDGETS))
     parser.add_argument("--trace", action="store_true", help="also price each program's own jaxpr")
@@ -38,10 +39,14 @@ def main(argv=None):
         from smoothjax import enable_multi_output_fusion
 
         enable_multi_output_fusion()
-    from ._cost_probe import commit_source, report
+    from ._cost_probe import commit_source, report, summary
 
-    report(args.scene, args.out, BUDGETS[args.budget], args.trace,
-           commit_source(args.commit) if args.commit else None)
+    source = commit_source(args.commit) if args.commit else None
+    names = (sorted(p.stem for p in (args.out / "scenes").glob("*.json")) if args.scene == "all"
+             else [args.scene])
+    found = {name: report(name, args.out, BUDGETS[args.budget], args.trace, source) for name in names}
+    if len(found) > 1:
+        summary(found)
 
 
 if __name__ == "__main__":

@@ -88,13 +88,23 @@ def test_a_record_made_by_other_code_is_made_again(smoke, capsys):
     record["made"]["code"] = "0" * 16
     path.write_text(json.dumps(record))
     assert bench.main(args + ["--report-only"]) == 0
-    assert "**Not one run**: the records of checkerboard" in (out / "report.md").read_text()
+    assert ("All 1 records are of one run, made by code `0000000000000000`" in
+            (out / "report.md").read_text() and "**not this checkout's code**" in (out / "report.md").read_text())
     assert json.loads(path.read_text())["made"]["code"] == "0" * 16
     capsys.readouterr()
     assert bench.main(args) == 0
     assert "made by other code" in capsys.readouterr().err
     assert json.loads(path.read_text())["made"]["code"] == provenance()["code"]
     assert "All 1 records are of one run" in (out / "report.md").read_text()
+
+
+def test_records_of_two_codes_are_not_one_run():
+    from benchmarks._report import _one_run
+
+    made = provenance()
+    records = [{"scene": "a", "made": made}, {"scene": "b", "made": {**made, "code": "0" * 16}}]
+    assert _one_run(records, made).startswith("**Not one run**: the records of b ")
+    assert _one_run(records[:1], made).startswith("All 1 records are of one run: made by the same code")
 
 
 @pytest.mark.parametrize("edit, same", [
@@ -137,6 +147,9 @@ def test_msaa_interpolation_is_exact_on_a_power_law():
     assert cmp.dominates([(1, 0.1), (3, 0.01)], [(2, 0.1), (3, 0.02)])
     assert not cmp.dominates([(1, 0.1)], [(0.5, 0.2)])
     assert cmp.dominates([(1.05, 0.1)], [(1.0, 0.1)], time_slack=1.1)
+    assert not cmp.dominates([(1.0, 0.1004)], [(1.0, 0.1)], time_slack=1.1)
+    assert cmp.dominates([(1.0, 0.1004)], [(1.0, 0.1)], error_slack=0.005)
+    assert not cmp.dominates([(1.2, 0.1004)], [(1.0, 0.1)], time_slack=1.1, error_slack=0.005)
     points = [(1, 0.3), (4, 0.1), (9, 0.05)]
     assert cmp.choose_within(points, 5) == 1 and cmp.choose_within(points, 0.5) == 0
     assert cmp.closest_in_time(points, 5) == 1 and cmp.lowest_error(points) == 2

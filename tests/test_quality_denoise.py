@@ -12,6 +12,7 @@ from smoothjax.quality import (
     DENOISE_HS,
     contains_monte_carlo,
     denoise,
+    denoised_variant,
     denoised_variants,
     nl_means,
     pyr_down,
@@ -313,5 +314,12 @@ def test_denoised_variants_time_render_plus_denoise():
         assert len(v.timing.runs) >= 5 and v.timing.median_s > 0
         assert v.timing.baseline_median_s is not None and v.timing.ratio > 0
         assert 0 <= v.error < 0.2
+    # A variant is timed only when it is more accurate than `time_below` (its input's error).
+    kept, dropped = (denoised_variant(lambda: render_planar(fn, 40, 32, samples=2, sigma=0.5), 10.0,
+                                      reference=reference, search_radius=3, time_below=below)
+                     for below in (1.0, 0.0))
+    assert kept.timing is not None and dropped.timing is None and dropped.error == kept.error
+    with pytest.raises(ValueError, match="reference"):
+        denoised_variant(lambda: reference, 10.0, time_below=0.1)
     assert contains_monte_carlo("msaa8") and contains_monte_carlo("mc2")
     assert not contains_monte_carlo("gaussian") and not contains_monte_carlo(None)

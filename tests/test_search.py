@@ -369,6 +369,17 @@ def test_retimed_frontier_is_all_measured(setup):
     assert phases["timed"] == len(setup.timer.cache) - cached_before
 
 
+def test_frontier_leaves_out_predicted_times_when_rounds_run_out(setup, monkeypatch):
+    """With no retiming round left, the frontier is made of the programs already timed (the
+    validation's) instead of keeping predicted times."""
+    monkeypatch.setattr(smoothjax.search._search, "RETIME_ROUNDS", 0)
+    result = run(setup, GeneticConfig(population=8, generations=2, restarts=1, seed=12),
+                 progress=False, retime=True, validate=5)
+    validated = [np.asarray(g) for g in result.validation["genomes"]]
+    assert result.frontier and all(p.measured for p in result.frontier)
+    assert all(any(np.array_equal(p.policy.genome, g) for g in validated) for p in result.frontier)
+
+
 def test_times_measured_elsewhere_are_not_timed_again(setup):
     """`prepare(measured=...)` hands the timer programs already timed on its frame (the
     benchmark's no AA and MSAA); an unknown label is an error that lists the labels."""

@@ -39,7 +39,8 @@ class DenoisedVariant:
     """One denoised variant.
 
     - `h`: the finest-level strength (byte scale); `image`: the denoised (H, W, 3) float32 image.
-    - `timing`: the render + denoise `Timing` (median of >= 5 runs, D13).
+    - `timing`: the render + denoise `Timing` (median of >= 5 runs, D13), or None when the
+      variant was not timed (its error was not below `time_below`).
     - `error`: `l2_error(image, reference)` when a reference was given, else None.
 
     !!! Example
@@ -51,7 +52,7 @@ class DenoisedVariant:
 
     h: float
     image: np.ndarray
-    timing: Timing
+    timing: Timing | None
     error: float | None
 
 
@@ -91,7 +92,7 @@ def _as_image(frame: Any) -> Any:
 def denoised_variant(render_call: Callable[[], Any], h: float, *, search_radius: int = 10,
                      coarse_h: float = 10.0, levels: int = 3, runs: int = 5,
                      baseline: Callable[[], Any] | None = None, reference: Any = None,
-                     label: str | None = None) -> DenoisedVariant:
+                     label: str | None = None, time_below: float | None = None) -> DenoisedVariant:
     """Denoise a variant's frame and time the whole path (render + denoise) with `time_render`.
 
     **Arguments:**
@@ -102,6 +103,10 @@ def denoised_variant(render_call: Callable[[], Any], h: float, *, search_radius:
     - `search_radius`, `coarse_h`, `levels`: as for `denoise`.
     - `runs`: timed runs (>= 5); `baseline`: the no-AA render, timed alternately (D13).
     - `reference`: the ground-truth image, to fill `error`; `label`: the timing's label.
+    - `time_below`: time the variant only when its error is below this (for a frontier, the
+      undenoised variant's error: render + denoise costs more than the render alone, so a
+      variant no more accurate than its input is dominated by it and need not be timed).
+      Needs `reference`.
 
     **Returns:** a `DenoisedVariant`.
 
@@ -111,15 +116,19 @@ def denoised_variant(render_call: Callable[[], Any], h: float, *, search_radius:
         v.timing.median_ms, v.error
         ```
     """
+    if time_below is not None and reference is None:
+        raise ValueError("time_below compares the variant's error: pass the reference image too")
     h32 = jnp.float32(h)
 
     def call() -> Any:
         return denoise(_as_image(render_call()), h32, search_radius=search_radius,
                        coarse_h=jnp.float32(coarse_h), levels=levels)
 
-    timing = time_render(call, label=label or f"denoise h={h:g}", runs=runs, baseline=baseline)
     image = np.asarray(call(), np.float32)
     error = l2_error(image, reference) if reference is not None else None
+    timing = None
+    if time_below is None or error < time_below:
+        timing = time_render(call, label=label or f"denoise h={h:g}", runs=runs, baseline=baseline)
     return DenoisedVariant(float(h), image, timing, error)
 
 

@@ -37,6 +37,10 @@ from ._genetic import (
 from ._pareto import frontier_indices, pareto_ranks
 from ._progress import Progress
 
+#: Most rounds of frontier timing (each times the frontier's unmeasured members); the loop
+#: usually ends in two or three.
+RETIME_ROUNDS = 10
+
 #: Seed of the random mixed programs a cost model is calibrated on (the same for every run).
 MIXED_CALIBRATION_SEED = 2018
 
@@ -303,7 +307,9 @@ def run(
     - `progress`: print a progress bar on stderr.
     - `validate`: time this many random evaluated individuals for real and report the cost
       model's rank correlation.
-    - `retime`: time every frontier point for real (until the frontier is all measured).
+    - `retime`: time every frontier point for real: the frontier's unmeasured members are
+      timed until it has none (at most `RETIME_ROUNDS` rounds; candidates still unmeasured
+      after them are left out).
     - `frontier_step`: the returned frontier is thinned to points whose errors are at least
       this fraction apart (the fastest of each band, and the most accurate point), so that
       near-duplicates are neither timed nor rendered (0: the whole frontier).
@@ -442,7 +448,7 @@ def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
         i = position.get(genome_key(g))
         if i is not None:
             seconds[i], measured[i] = sec, True
-    for _ in range(10 if retime else 0):
+    for _ in range(RETIME_ROUNDS if retime else 0):
         front = frontier_indices(seconds, errors[index], step)
         todo = [i for i in front if not measured[i]]
         if not todo:
@@ -454,7 +460,10 @@ def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
             timed_seconds.append(seconds[i])
         model = model.refit(timed_genomes, timed_seconds)
         seconds[~measured] = model.seconds(genomes[index[~measured]])
-    front = frontier_indices(seconds, errors[index], step)
+    # When the rounds run out first, a candidate whose time is still a prediction stays off
+    # the frontier: with retiming, every returned time is real.
+    candidates = np.flatnonzero(measured) if retime else np.arange(len(index))
+    front = candidates[frontier_indices(seconds[candidates], errors[index[candidates]], step)]
     points = []
     for i in front:
         g = genomes[index[i]]
