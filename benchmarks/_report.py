@@ -77,8 +77,13 @@ def scene_row(r: dict[str, Any]) -> str:
 
 
 #: Differences counted as ties in the dominance column: repeated timings of one program on this
-#: CPU spread by several percent, and 0.5% of an error of 0.2 is a quarter of an 8-bit grey level.
+#: CPU spread by several percent, and 0.5% of an error of 0.2 is 0.26 of an 8-bit grey level.
 TIE_TIME, TIE_ERROR = 1.1, 0.005
+
+
+def _points(r: dict[str, Any], method: str) -> list[tuple[float, float]]:
+    """(time, error) of each variant of a record's `method` frontier ("ours", "dorn", ...)."""
+    return [(v["relative_time"], v["error"]) for v in r[method]]
 
 
 def _dominance(r: dict[str, Any]) -> str:
@@ -86,8 +91,7 @@ def _dominance(r: dict[str, Any]) -> str:
     10% and errors within 0.5% count as equal; else 'no'."""
     if r["comparison"]["dominates_dorn"]:
         return "yes"
-    ours, dorn = ([(v["relative_time"], v["error"]) for v in r[k]] for k in ("ours", "dorn"))
-    return "tie" if dominates(ours, dorn, TIE_TIME, TIE_ERROR) else "no"
+    return "tie" if dominates(_points(r, "ours"), _points(r, "dorn"), TIE_TIME, TIE_ERROR) else "no"
 
 
 def _undominated_lines(records: list[dict[str, Any]]) -> list[str]:
@@ -96,9 +100,8 @@ def _undominated_lines(records: list[dict[str, Any]]) -> list[str]:
     lines = ["| scene | Dorn point (time, L2) | L2 below no AA's (relative) | our fastest within "
              f"{TIE_ERROR:.1%} of its L2 (time, L2) |", "|---|---|---|---|"]
     for r in records:
-        ours = [(v["relative_time"], v["error"]) for v in r["ours"]]
-        for v in r["dorn"]:
-            t, e = v["relative_time"], v["error"]
+        ours = _points(r, "ours")
+        for t, e in _points(r, "dorn"):
             if dominates(ours, [(t, e)]):
                 continue
             near = min((p for p in ours if p[1] <= (1 + TIE_ERROR) * e), default=None)
@@ -162,8 +165,9 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
         f"error on two thirds of the scenes: **{ten}/{n}**; our frontier dominating Dorn-only's "
         f"everywhere: **{dom}/{n}** (and {ties} more, 'tie' in the table, where each Dorn point "
         f"is matched by one of ours at most {TIE_TIME - 1:.0%} slower and at most {TIE_ERROR:.1%} "
-        f"less accurate: repeated timings of one program spread by several percent, and 0.5% of "
-        f"an error of 0.2 is a quarter of an 8-bit grey level); search (preparation + ours, validation and frontier timing "
+        f"less accurate: repeated timings of one program spread by several percent, and "
+        f"{TIE_ERROR:.1%} of an error of 0.2 is {0.2 * TIE_ERROR * 255:.2f} of an 8-bit grey "
+        f"level); search (preparation + ours, validation and frontier timing "
         f"included) within 10 minutes: **{quick}/{len(timed)}** scenes timed end to end; the "
         f"cost model's rank correlation with measured times at least 0.9 (the aim): "
         f"**{ranked}/{len(validated)}** scenes.",
