@@ -29,10 +29,13 @@ class Budget:
     - `calibration`: the uniform programs timed to fit the cost model (None: every family and
       MSAA 2 to 32); `mixed_calibration`: random mixed programs timed with them.
     - `timing_runs`: timed runs per program (median, D13).
-    - `search_frame_ms`: the search times its programs on every k-th block of the frame's rows,
-      k the smallest stride at which no AA takes at most this long (a scene whose whole frame
-      is faster is timed whole). The Gabor-noise scenes' programs take seconds a frame; their
-      frontiers are timed whole afterwards, as every reported variant is. None: always whole.
+    - `search_frame_ms`, `strided_frame_ms`: a scene whose no-AA frame takes longer than
+      `search_frame_ms` has its search time programs on every k-th block of the frame's rows,
+      k the smallest stride at which no AA takes at most `strided_frame_ms` (a faster scene is
+      timed whole). The Gabor-noise scenes' programs take up to seconds a frame, so each of the
+      search's real timings (calibration, validation, frontier) would cost more than its
+      compilation; their frontiers are timed whole afterwards, as every reported variant is.
+      None: always whole.
     """
 
     name: str
@@ -48,6 +51,7 @@ class Budget:
     mixed_calibration: int = 6
     timing_runs: int = 5
     search_frame_ms: float | None = 50.0
+    strided_frame_ms: float = 12.0
 
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

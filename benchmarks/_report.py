@@ -112,13 +112,19 @@ def _undominated_lines(records: list[dict[str, Any]]) -> list[str]:
 
 
 def _search_time(r: dict[str, Any]) -> str:
-    """Preparation + our search, or 'resumed' where the search went on from a checkpoint of an
-    earlier process (its time is not measured end to end)."""
-    return "resumed" if r["search"].get("resumed") else f"{_search_seconds(r):.0f} s"
+    """The search without and (in brackets) with the cost model's validation, or 'resumed'
+    where the search went on from a checkpoint of an earlier process (its time is not measured
+    end to end)."""
+    if r["search"].get("resumed"):
+        return "resumed"
+    return f"{_search_seconds(r, False):.0f} s ({_search_seconds(r):.0f} s)"
 
 
-def _search_seconds(r: dict[str, Any]) -> float:
-    return r["search"]["prepare_s"] + r["search"]["ours_s"]
+def _search_seconds(r: dict[str, Any], validation: bool = True) -> float:
+    """Preparation + our search; without `validation`, less the timing of the random programs
+    that check the cost model (what `run(..., validate=0)` would have taken)."""
+    s = r["search"]
+    return s["prepare_s"] + s["ours_s"] - (0.0 if validation else s["phases_s"]["validation"])
 
 
 def _made(r: dict[str, Any]) -> str:
@@ -153,7 +159,8 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
     dom = sum(r["comparison"]["dominates_dorn"] for r in records)
     ties = sum(_dominance(r) == "tie" for r in records)
     timed = [r for r in records if not r["search"].get("resumed")]
-    quick = sum(_search_seconds(r) <= 600 for r in timed)
+    quick = sum(_search_seconds(r, False) <= 600 for r in timed)
+    checked = sum(_search_seconds(r) <= 600 for r in timed)
     validated = [r["search"]["cost_model"]["spearman"] for r in records if r["search"].get("cost_model")]
     ranked = sum(x >= 0.9 for x in validated)
     return [
@@ -167,8 +174,9 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
         f"is matched by one of ours at most {TIE_TIME - 1:.0%} slower and at most {TIE_ERROR:.1%} "
         f"less accurate: repeated timings of one program spread by several percent, and "
         f"{TIE_ERROR:.1%} of an error of 0.2 is {0.2 * TIE_ERROR * 255:.2f} of an 8-bit grey "
-        f"level); search (preparation + ours, validation and frontier timing "
-        f"included) within 10 minutes: **{quick}/{len(timed)}** scenes timed end to end; the "
+        f"level); search (preparation, genetic search and the real timing of its frontier) "
+        f"within 10 minutes: **{quick}/{len(timed)}** scenes timed end to end, and "
+        f"**{checked}/{len(timed)}** with the cost model's validation too; the "
         f"cost model's rank correlation with measured times at least 0.9 (the aim): "
         f"**{ranked}/{len(validated)}** scenes.",
     ]
@@ -283,7 +291,7 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "Dorn et al., its lowest error. 'ours / MSAA' is our error over MSAA's interpolated at our "
         "time (in brackets: the best such ratio over our frontier); 'MSAA time / ours' is the "
         "time MSAA needs for our error over our time ('>' where it is extrapolated past 32 "
-        "samples with error ~ 1/sqrt(time)). Search time: preparation + our search ('resumed': the search went on from an earlier process's checkpoint, so its time was not measured end to end).",
+        "samples with error ~ 1/sqrt(time)). Search time: preparation (nodes, correlations, evaluator, the cost model's calibration timings), the genetic search and the real timing of its frontier, and in brackets with the timing of the random programs that validate the cost model too ('resumed': the search went on from an earlier process's checkpoint, so its time was not measured end to end).",
         "",
         "| scene | nodes | no AA L2 | ours (time, L2) | Dorn (time, L2) | MSAA (n, time, L2) | "
         "ours / MSAA error | MSAA time / ours | dominates Dorn | search | cost-model Spearman |",

@@ -131,18 +131,19 @@ class SceneBench:
 
 
 def search_stride(noaa_ms: float, budget: Budget, blocks: int) -> int:
-    """The block stride the search times programs at: the smallest at which no AA takes at most
-    `budget.search_frame_ms` (estimated as the whole frame's time over the stride), 1 for a
-    fast scene, at most `blocks` (one block of rows).
+    """The block stride the search times programs at: 1 for a scene whose no AA takes at most
+    `budget.search_frame_ms`, else the smallest stride at which no AA takes at most
+    `budget.strided_frame_ms` (estimated as the whole frame's time over the stride), at most
+    `blocks` (one block of rows).
 
     !!! Example
         ```python
-        search_stride(206.0, BUDGETS["paper"], 40)  # 5: bricks' 206 ms frame, timed on 8 blocks
+        search_stride(103.0, BUDGETS["paper"], 40)  # 9: bricks' 103 ms frame, timed on 5 blocks
         ```
     """
     if budget.search_frame_ms is None or noaa_ms <= budget.search_frame_ms:
         return 1
-    return int(min(blocks, np.ceil(noaa_ms / budget.search_frame_ms)))
+    return int(min(blocks, np.ceil(noaa_ms / budget.strided_frame_ms)))
 
 
 def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], stride: int):
@@ -226,11 +227,12 @@ def _improvements(bench: SceneBench, ours: list[Variant], ts, gt, stats: dict) -
         # A denoised variant no more accurate than v is dominated by v: it is not timed.
         for d in denoised_variants(call, budget.denoise_hs, reference=gt, time_below=v.error,
                                    baseline=bench.plain_call, runs=budget.timing_runs):
-            ratio = None if d.timing is None else float(d.timing.ratio)
+            ratio = None
             if d.timing is not None:
-                extra.append(Variant("ours", f"{v.label}+nlm{d.h:g}", ratio, d.timing.median_ms,
-                                     float(d.error), None, v.policy,
-                                     v.note + f" + denoise h={d.h:g}"))
+                ratio, label = float(d.timing.ratio), f"{v.label}+nlm{d.h:g}"
+                bench.images[f"ours:{label}"] = d.image  # it may be the variant shown
+                extra.append(Variant("ours", label, ratio, d.timing.median_ms, float(d.error),
+                                     None, v.policy, v.note + f" + denoise h={d.h:g}"))
             denoised.append({"label": v.label, "h": d.h, "relative_time": ratio,
                              "error": d.error, "before": v.error})
     stats["denoised"] = denoised
@@ -312,8 +314,6 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
             "msaa_time_for_our_error": t_for, "msaa_time_extrapolated": t_extrap,
             "msaa_time_over_ours": t_for / chosen.relative_time,
             "dominates_dorn": dominates([v.point for v in ours_front], [v.point for v in dorn_front]),
-            "dominates_dorn_within_10pct_time": dominates(
-                [v.point for v in ours_front], [v.point for v in dorn_front], 1.1),
         },
         "search": {
             "prepare_s": setup.prepare_s, "ours_s": searches["ours"][1], "block_stride": stride,

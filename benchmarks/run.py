@@ -42,6 +42,12 @@ def _parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _host_devices(text: str) -> str:
+    if text != "auto" and not (text.isdigit() and int(text) >= 1):
+        raise argparse.ArgumentTypeError(f"--host-devices must be 'auto' or a positive integer, got {text!r}")
+    return text
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.split("\n")[0])
     p.add_argument("--scenes", nargs="*", help="scene names (default: 3 for quick, all 21 for paper)")
@@ -60,6 +66,10 @@ def _parser() -> argparse.ArgumentParser:
                         "0.11, where it speeds up MSAA too; off with newer jax, where it slows "
                         "MSAA (msaa8 19-25 -> 47-56 ms on jax 0.12.1), so that the baseline is not "
                         "handicapped. Records up to commit b2e23fd ran with it off")
+    p.add_argument("--host-devices", default="auto", type=_host_devices,
+                   help="split the CPU into this many XLA devices, over which the search shards "
+                        "its populations (auto: one per core; 1: off). A static program still "
+                        "runs on one device with every core, so render times do not change")
     p.add_argument("--gpu-report", action="store_true",
                    help="1920 x 1080 frame times of no AA, MSAA 8 and 32 and frontier variants")
     return p
@@ -95,12 +105,26 @@ def _wants_multi_output_fusion(choice: str) -> bool:
     return tuple(int(p) for p in jax.__version__.split(".")[:2]) < (0, 11)
 
 
+def _use_host_devices(choice: str) -> None:
+    """Ask XLA for `choice` host devices ("auto": one per core) unless the XLA_FLAGS already
+    say, or JAX's backends already exist (a test calling `main`): then leave them be."""
+    import os
+
+    from smoothjax._xla import _backends_initialized
+
+    count = (os.cpu_count() or 1) if choice == "auto" else int(choice)
+    flags = os.environ.get("XLA_FLAGS", "")
+    if count > 1 and "xla_force_host_platform_device_count" not in flags and not _backends_initialized():
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.gpu_report:
         from ._gpu import gpu_report
 
         return gpu_report(args.out, args.scenes, *(args.size or (1920, 1080)))
+    _use_host_devices(args.host_devices)
     if _wants_multi_output_fusion(args.multi_output_fusion):
         from smoothjax import enable_multi_output_fusion
 

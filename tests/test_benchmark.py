@@ -4,6 +4,7 @@ report runs (on the CPU, at a tiny size)."""
 
 import json
 import math
+import os
 
 import jax
 import pytest
@@ -59,13 +60,15 @@ def test_a_resumed_search_shows_no_search_time(smoke):
     out, _ = smoke
     record = json.loads((out / "scenes" / "checkerboard.json").read_text())
     assert record["search"]["resumed"] is False
-    assert f"| {record['search']['prepare_s'] + record['search']['ours_s']:.0f} s |" in scene_row(record)
+    total = record["search"]["prepare_s"] + record["search"]["ours_s"]
+    searched = total - record["search"]["phases_s"]["validation"]  # as run(..., validate=0)
+    assert f"| {searched:.0f} s ({total:.0f} s) |" in scene_row(record)
     record["search"]["resumed"] = True
     assert "| resumed |" in scene_row(record)
     text = write_report(out / "resumed" / "report.md", [record], {
         "command": "test", "date": "today", "budget": "smoke", "width": 48, "height": 32,
         "time_budget": 20.0, "seconds": 1.0, **provenance()}).read_text()
-    assert "within 10 minutes: **0/0** scenes" in text
+    assert "within 10 minutes: **0/0** scenes timed end to end, and **0/0** with" in text
     assert "All 1 records are of one run" in text
 
 
@@ -212,12 +215,13 @@ def test_the_benchmark_renders_the_searchs_programs_without_compiling_them_again
 
 
 @pytest.mark.parametrize("noaa_ms, frame_ms, expected", [
-    (10.0, 50.0, 1), (50.0, 50.0, 1), (51.0, 50.0, 2), (206.0, 50.0, 5), (1e5, 50.0, 40),
-    (206.0, None, 1),
+    (10.0, 50.0, 1), (50.0, 50.0, 1), (51.0, 50.0, 5), (103.0, 50.0, 9), (108.0, 50.0, 9),
+    (109.0, 50.0, 10), (1e5, 50.0, 40), (206.0, None, 1),
 ])
 def test_a_slow_scenes_search_times_a_strided_frame(noaa_ms, frame_ms, expected):
-    """The search times programs on every k-th block of rows, k the smallest stride at which no
-    AA takes at most `search_frame_ms`, and at most one block; fast scenes are timed whole."""
+    """A scene whose no AA takes over `search_frame_ms` has its search time programs on every
+    k-th block of rows, k the smallest stride at which no AA takes at most `strided_frame_ms`
+    (12 ms), and at most one block; faster scenes are timed whole."""
     import dataclasses
 
     from benchmarks._budget import BUDGETS
@@ -225,3 +229,28 @@ def test_a_slow_scenes_search_times_a_strided_frame(noaa_ms, frame_ms, expected)
 
     budget = dataclasses.replace(BUDGETS["paper"], search_frame_ms=frame_ms)
     assert search_stride(noaa_ms, budget, 40) == expected
+
+
+@pytest.mark.parametrize("choice, flags, expected", [
+    ("auto", "", f"--xla_force_host_platform_device_count={os.cpu_count()}"),
+    ("3", "--xla_cpu_foo", "--xla_cpu_foo --xla_force_host_platform_device_count=3"),
+    ("1", "--xla_cpu_foo", "--xla_cpu_foo"),
+    ("4", "--xla_force_host_platform_device_count=2", "--xla_force_host_platform_device_count=2"),
+])
+def test_host_devices_are_asked_of_xla_before_it_starts(monkeypatch, choice, flags, expected):
+    """The benchmark splits the CPU into one XLA device per core (the search shards its
+    populations over them) unless told otherwise or the XLA_FLAGS already say."""
+    import smoothjax._xla
+
+    monkeypatch.setattr(smoothjax._xla, "_backends_initialized", lambda: False)
+    monkeypatch.setenv("XLA_FLAGS", flags)
+    if os.cpu_count() == 1 and choice == "auto":
+        expected = ""
+    bench._use_host_devices(choice)
+    assert os.environ["XLA_FLAGS"] == expected
+
+
+def test_host_devices_must_be_auto_or_a_count():
+    with pytest.raises(SystemExit):
+        bench._parser().parse_args(["--host-devices", "two"])
+    assert bench._parser().parse_args(["--host-devices", "2"]).host_devices == "2"
