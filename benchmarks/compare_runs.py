@@ -1,7 +1,7 @@
 """Two benchmark runs side by side, over the scenes both have: geometric means of the shown
 variant's error ratio to MSAA (and of the best ratio on the frontier), of the time MSAA needs for
 our error over our time, the count of scenes at half of MSAA's error or better, and the total
-search time.
+search time (with and without the cost model's validation) and scene time.
 
     python -m benchmarks.compare_runs OLD/scenes NEW/scenes
 
@@ -30,6 +30,11 @@ def _summary(records: list[dict]) -> dict[str, float]:
         "MSAA time/ours": geo("msaa_time_over_ours"),
         "half of MSAA's error": sum(r["comparison"]["ours_over_msaa_error"] <= 0.5 for r in records),
         "search s (total)": sum(r["search"]["prepare_s"] + r["search"]["ours_s"] for r in records),
+        # records made before the search kept its phases count their validation as search
+        "without validation": sum(r["search"]["prepare_s"] + r["search"]["ours_s"]
+                                  - r["search"].get("phases_s", {}).get("validation", 0.0)
+                                  for r in records),
+        "scene s (total)": sum(r["seconds"] for r in records),
     }
 
 
