@@ -122,9 +122,11 @@ def _search_time(r: dict[str, Any]) -> str:
 
 def _search_seconds(r: dict[str, Any], validation: bool = True) -> float:
     """Preparation + our search; without `validation`, less the timing of the random programs
-    that check the cost model (what `run(..., validate=0)` would have taken)."""
+    that check the cost model (what `run(..., validate=0)` would have taken; a record made
+    before the search kept its phases counts its validation as search)."""
     s = r["search"]
-    return s["prepare_s"] + s["ours_s"] - (0.0 if validation else s["phases_s"]["validation"])
+    left_out = 0.0 if validation else s.get("phases_s", {}).get("validation", 0.0)
+    return s["prepare_s"] + s["ours_s"] - left_out
 
 
 def _made(r: dict[str, Any]) -> str:

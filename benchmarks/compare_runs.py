@@ -19,6 +19,8 @@ import math
 import sys
 from pathlib import Path
 
+from ._report import _search_seconds
+
 
 def _summary(records: list[dict]) -> dict[str, float]:
     def geo(key: str) -> float:
@@ -29,11 +31,8 @@ def _summary(records: list[dict]) -> dict[str, float]:
         "best ours/MSAA": geo("best_ours_over_msaa_error"),
         "MSAA time/ours": geo("msaa_time_over_ours"),
         "half of MSAA's error": sum(r["comparison"]["ours_over_msaa_error"] <= 0.5 for r in records),
-        "search s (total)": sum(r["search"]["prepare_s"] + r["search"]["ours_s"] for r in records),
-        # records made before the search kept its phases count their validation as search
-        "without validation": sum(r["search"]["prepare_s"] + r["search"]["ours_s"]
-                                  - r["search"].get("phases_s", {}).get("validation", 0.0)
-                                  for r in records),
+        "search s (total)": sum(_search_seconds(r) for r in records),
+        "without validation": sum(_search_seconds(r, validation=False) for r in records),
         "scene s (total)": sum(r["seconds"] for r in records),
     }
 

@@ -68,8 +68,8 @@ def _parser() -> argparse.ArgumentParser:
                         "handicapped. Records up to commit b2e23fd ran with it off")
     p.add_argument("--host-devices", default="auto", type=_host_devices,
                    help="split the CPU into this many XLA devices, over which the search shards "
-                        "its populations (auto: one per core; 1: off). A static program still "
-                        "runs on one device with every core, so render times do not change")
+                        "its populations (auto: one per core; 1: off). Every render is still "
+                        "timed as one program on one device")
     p.add_argument("--gpu-report", action="store_true",
                    help="1920 x 1080 frame times of no AA, MSAA 8 and 32 and frontier variants")
     return p
