@@ -12,10 +12,15 @@ Spearman correlation with the measured times, on the validation individuals, of
   the Monte Carlo boundaries (`NodeCosts.mc_boundaries`) added: fitted to the presets alone,
   and to every other timed program (leave one out);
 - fits to the presets plus 6 of the validation programs, on the other 24 (what calibrating on
-  a few mixed programs, `prepare(mixed_calibration=6)`, is expected to give).
+  a few mixed programs, `prepare(mixed_calibration=6)`, is expected to give), the search's
+  regressors and, anchored at no AA (the time above no AA's on each family's priced
+  operations above `none`'s, no intercept), in absolute and relative residuals.
+With `--programs`, first every timed program: time and priced operations relative to no AA's
+and its nodes per family.
 
     python -m benchmarks.probe_cost_model checkerboard_bumps --commit 846d70b
     python -m benchmarks.probe_cost_model all --commit 098e3d8   # every scene, then the means
+    python -m benchmarks.probe_cost_model checkerboard --programs --commit 99a1be4
 """
 import argparse
 from pathlib import Path
@@ -30,6 +35,8 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/paper"))
     parser.add_argument("--budget", default="paper", choices=sorted(BUDGETS))
     parser.add_argument("--trace", action="store_true", help="also price each program's own jaxpr")
+    parser.add_argument("--programs", action="store_true", help="first list every timed program "
+                        "(time and priced operations relative to no AA's, nodes per family)")
     parser.add_argument("--commit", help="the commit whose smoothjax made the timings (default: "
                         "this checkout's code)")
     parser.add_argument("--multi-output-fusion", choices=("auto", "on", "off"), default="auto",
@@ -44,7 +51,7 @@ def main(argv=None):
     source = commit_source(args.commit) if args.commit else None
     names = (sorted(p.stem for p in (args.out / "scenes").glob("*.json")) if args.scene == "all"
              else [args.scene])
-    found = {name: report(name, args.out, BUDGETS[args.budget], args.trace, source) for name in names}
+    found = {name: report(name, args.out, BUDGETS[args.budget], args.trace, source, args.programs) for name in names}
     if len(found) > 1:
         summary(found)
 

@@ -29,6 +29,9 @@ PRICES: dict[str, float] = {
     "sinh": 10.0, "cosh": 10.0, "sqrt": 2.0, "rsqrt": 2.0, "cbrt": 6.0, "div": 2.0,
     "integer_pow": 2.0,
 }
+# The families whose mean reads its inputs' variances; `delta` and `none` evaluate the primitive
+# at the input means and read the variances only for their own output's variance.
+_MEAN_READS_VARIANCE = frozenset(FAMILIES.index(f) for f in ("gaussian", "dorn", "mc", "box", "tent", "quadrature"))
 _FREE = {"broadcast_in_dim", "reshape", "squeeze", "convert_element_type", "jit", "pjit",
          "copy", "copy_p", "expand_dims", "iota"}
 _SCOPE = re.compile(r"sjnode_(\d+)")
@@ -84,19 +87,60 @@ class NodeCosts:
     base: float
     nodes: tuple
 
-    def _per_node(self, genome: np.ndarray) -> np.ndarray:
-        return self.table[np.arange(genome.shape[-2]), genome[..., 0], genome[..., 2]]
+    def _effective(self, genome: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each node's family and price in a `(..., num_nodes, 3)` genome: a `delta` or `none`
+        node whose output variance no later node reads (`variance_read`) computes what `none`
+        does once XLA drops the dead variance, so it is priced and counted as `none`."""
+        family = genome[..., 0]
+        price = self.table[np.arange(genome.shape[-2]), family, genome[..., 2]]
+        if not self.nodes:
+            return family, price
+        none = FAMILIES.index("none")
+        cheap = ~self.variance_read(genome) & np.isin(self._applied(family), (FAMILIES.index("delta"), none))
+        return np.where(cheap, none, family), np.where(cheap, self.table[:, none, 0], price)
+
+    def _applied(self, family: np.ndarray) -> np.ndarray:
+        """The family each node runs: its gene's, or the fallback (Gaussian) where that one does
+        not apply."""
+        applies = self._applies[np.arange(family.shape[-1]), family]
+        return np.where(applies, family, FAMILIES.index("gaussian"))
+
+    @functools.cached_property
+    def _applies(self) -> np.ndarray:
+        """`[node, family]`: whether the family applies to the node."""
+        return np.array([[f in node.families for f in FAMILIES] for node in self.nodes], bool)
+
+    def variance_read(self, genome: Any) -> np.ndarray:
+        """Whether each node's output variance is read by a later node, `(..., num_nodes)`: by
+        a node whose family's mean reads it (every family but `delta` and `none`), or by a
+        `delta` or `none` node whose own variance is read (a flat node, such as a comparison,
+        passes no variance on when linearised). The program's outputs keep only their means.
+
+        !!! Example
+            ```python
+            costs = smoothjax.node_costs(lambda x: jnp.sin(x) > 0, x, sigma=0.5)
+            costs.variance_read(uniform_genome(2, "delta"))  # [False, False]: gt is flat
+            ```
+        """
+        genome = np.asarray(genome)
+        family = self._applied(genome[..., 0])
+        reads_mean = np.isin(family, list(_MEAN_READS_VARIANCE))
+        passes = ~reads_mean & ~np.array([node.flat for node in self.nodes], bool)
+        read = np.zeros(family.shape, bool)
+        for node in reversed(self.nodes):  # a node's consumers come after it
+            for j in self._consumers[node.index]:
+                read[..., node.index] |= reads_mean[..., j] | (passes[..., j] & read[..., j])
+        return read
 
     def of(self, genome: Any) -> np.ndarray:
         """Total priced operations of each genome in a `(..., num_nodes, 3)` array."""
-        return self.base + self._per_node(np.asarray(genome)).sum(axis=-1)
+        return self.base + self._effective(np.asarray(genome))[1].sum(axis=-1)
 
     def by_family(self, genome: Any) -> np.ndarray:
         """Priced operations of each genome's nodes summed per family: `(..., len(FAMILIES))`
         (the policy-independent `base` is not included)."""
-        genome = np.asarray(genome)
-        per_node = self._per_node(genome)
-        return np.stack([np.where(genome[..., 0] == f, per_node, 0.0).sum(axis=-1)
+        family, price = self._effective(np.asarray(genome))
+        return np.stack([np.where(family == f, price, 0.0).sum(axis=-1)
                          for f in range(len(FAMILIES))], axis=-1)
 
     @functools.cached_property

@@ -56,6 +56,8 @@ class NodeInfo:
     - `inputs`: indices of the nodes whose outputs feed it (through non-node operations).
     - `random_operands`: how many of its operands are random (2 for the binary nodes whose
       correlation mode matters).
+    - `flat`: its derivative is identically zero (a comparison, floor, sign, ...), so that
+      linearised (`delta`) it passes on no variance.
 
     !!! Example
         ```python
@@ -73,6 +75,7 @@ class NodeInfo:
     dtype: str
     inputs: tuple[int, ...] = ()
     random_operands: int = 1
+    flat: bool = False
 
     @property
     def id(self) -> str:
@@ -123,6 +126,37 @@ def bind(eqn: Any, args: Sequence[Any]) -> list[Any]:
 
 def _out_avals(eqn: Any) -> list[Any]:
     return [v.aval for v in eqn.outvars]
+
+
+def _is_flat(eqn: Any, boolean: bool) -> bool:
+    """Whether the equation's derivative is identically zero: no float input or output, or a
+    jvp whose tangent outputs do not depend on the input tangents (JAX's symbolic zeros, as for
+    floor and sign)."""
+    avals = [v.aval for v in eqn.invars]
+    floats = [i for i, a in enumerate(avals) if jnp.issubdtype(a.dtype, jnp.inexact)]
+    if boolean or not floats or not all(jnp.issubdtype(a.dtype, jnp.inexact) for a in _out_avals(eqn)):
+        return True
+
+    def tangents(primals, dots):
+        def at(*xs):
+            args = list(primals)
+            for i, x in zip(floats, xs):
+                args[i] = x
+            return bind(eqn, args)
+
+        return jax.jvp(at, [primals[i] for i in floats], dots)[1]
+
+    structs = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in avals]
+    try:
+        closed = jax.make_jaxpr(tangents)(structs, [structs[i] for i in floats])
+    except NotImplementedError:  # no jvp rule: not known to be flat
+        return False
+    jaxpr = closed.jaxpr
+    depends = set(jaxpr.invars[len(avals):])
+    for e in jaxpr.eqns:
+        if any(not _compat.is_literal(v) and v in depends for v in e.invars):
+            depends.update(e.outvars)
+    return not any(not _compat.is_literal(v) and v in depends for v in jaxpr.outvars)
 
 
 def _float_dtype(values: Sequence[Any]) -> Any:
@@ -400,6 +434,7 @@ class Interpreter:
             dtype=str(aval.dtype),
             inputs=tuple(inputs),
             random_operands=sum(1 for v in invals if is_random(v)),
+            flat=_is_flat(node.eqn, node.entry.boolean),
         )
 
     def _note_producers(self, eqn, invals, outs, node_index) -> None:

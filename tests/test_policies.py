@@ -48,6 +48,18 @@ def test_nodes_are_stable(scene_nodes):
     assert [n.index for n in scene_nodes] == list(range(len(scene_nodes)))
 
 
+@pytest.mark.parametrize("fn, flat", [
+    (jnp.floor, True), (jnp.sign, True), (jnp.round, True), (lambda x: x > 0.5, True),
+    (jnp.sin, False), (jnp.abs, False), (lambda x: jnp.maximum(x, 0.5), False),
+    (lambda x: x % 2.0, False),
+])
+def test_nodes_know_a_zero_derivative(fn, flat):
+    """`NodeInfo.flat`: the node's derivative is identically zero, from its jvp (so that,
+    linearised, it passes on no variance: what the cost model's liveness relies on)."""
+    node = smoothjax.nodes(fn, XS, sigma=0.5)[-1]
+    assert node.flat is flat
+
+
 def test_python_float_and_float32_arguments_give_the_same_nodes():
     # A weakly typed 0.0 and a float32 0.0 trace to different jaxprs; the transform makes them
     # strongly typed so that a policy recorded with one applies to calls with the other.

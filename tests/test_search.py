@@ -307,6 +307,39 @@ def test_mc_boundaries_count_draws_and_reductions(genes, fresh, reduce):
     assert costs.mc_boundaries(np.stack([genome, genome])).tolist() == [[fresh, reduce]] * 2
 
 
+@pytest.mark.parametrize("genes, read", [
+    # exp, sin and cos of exp, mul: the program's output (mul) keeps only its mean
+    (["delta"] * 4, [False] * 4),  # linearised, the variances are never read: priced as none
+    (["gaussian"] * 4, [True, True, True, False]),
+    (["delta", "gaussian", "delta", "delta"], [True, False, False, False]),  # sin reads exp's
+    (["none", "delta", "delta", "gaussian"], [True, True, True, False]),  # through sin and cos
+])
+def test_variance_liveness(genes, read):
+    costs = _fan_costs()
+    genome = _genome(*[(g, 0) for g in genes])
+    assert costs.variance_read(genome).tolist() == read
+    assert costs.variance_read(np.stack([genome] * 2)).tolist() == [read] * 2
+    # A delta or none node whose variance nobody reads costs what none costs there.
+    none = smoothjax.FAMILIES.index("none")
+    cheap = [not r and g in ("delta", "none") for g, r in zip(genes, read)]
+    priced = [costs.table[i, none, 0] if c else costs.table[i, smoothjax.FAMILIES.index(g), 0]
+              for i, (g, c) in enumerate(zip(genes, cheap))]
+    assert costs.of(genome) == pytest.approx(costs.base + sum(priced))
+    as_none = [c or g == "none" for g, c in zip(genes, cheap)]
+    assert costs.by_family(genome)[none] == pytest.approx(sum(p for p, n in zip(priced, as_none) if n))
+
+
+def test_a_flat_node_stops_the_variance():
+    """sin(x) > 0 linearised: the comparison passes no variance on, so sin's is not read;
+    under the Gaussian rule the comparison reads it."""
+    import jax.numpy as jnp
+
+    costs = smoothjax.node_costs(lambda x: jnp.sin(x) > 0, np.ones(4, np.float32), sigma=0.5)
+    assert [n.flat for n in costs.nodes] == [False, True]
+    assert costs.variance_read(_genome(("delta", 0), ("delta", 0))).tolist() == [False, False]
+    assert costs.variance_read(_genome(("delta", 0), ("gaussian", 0))).tolist() == [True, False]
+
+
 def test_cost_model_fits_mc_boundaries():
     """Timings that charge each Monte Carlo boundary on top of the family slopes are fitted
     exactly once the calibration has mixed programs; the presets alone cannot tell the two

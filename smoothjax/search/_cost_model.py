@@ -20,6 +20,7 @@ from typing import Any, Callable, Sequence
 
 import jax
 import numpy as np
+import scipy.optimize
 
 from .. import _api
 from .._cost import NodeCosts
@@ -187,26 +188,20 @@ def _regressors(costs: NodeCosts, genomes: Any) -> np.ndarray:
 
 
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
-    """Least squares of seconds on [1, every regressor some calibration genome has], with
-    non-negative slopes (a negative slope is dropped and the rest refitted); families without
-    operations in any calibration genome get `fallback_slope`, absent boundaries 0. Returns
-    (intercept, family slopes, boundary slopes), or (0, None, None) with fewer calibration
-    points than unknowns."""
+    """Non-negative least squares of seconds on [1, every regressor some calibration genome
+    has] (columns scaled to their largest value, so that the solver weighs them alike);
+    families without operations in any calibration genome get `fallback_slope`, absent
+    boundaries 0. Returns (intercept, family slopes, boundary slopes), or (0, None, None) with
+    fewer calibration points than unknowns."""
     x = _regressors(costs, np.stack(genomes))
     families = len(FAMILIES)
     active = [f for f in range(x.shape[1]) if np.any(x[:, f] > 0)]
     if len(genomes) < len(active) + 1:
         return 0.0, None, None
+    design = np.column_stack([np.ones(len(genomes))] + [x[:, f] for f in active])
+    scale = design.max(axis=0)
+    coef = scipy.optimize.nnls(design / scale, np.asarray(seconds, float))[0] / scale
     slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(x.shape[1] - families)])
-    y = np.asarray(seconds, float)
-    while True:
-        design = np.column_stack([np.ones(len(genomes))] + [x[:, f] for f in active])
-        coef = np.linalg.lstsq(design, y, rcond=None)[0]
-        negative = [f for f, c in zip(active, coef[1:]) if c < 0]
-        if not negative:
-            break
-        slopes[negative] = 0.0
-        active = [f for f in active if f not in negative]
     slopes[active] = coef[1:]
     return float(coef[0]), slopes[:families], slopes[families:]
 
