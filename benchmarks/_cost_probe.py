@@ -75,27 +75,6 @@ def _nonnegative_fit(x, y, fit, relative=False):
     return design @ (coef / scale)
 
 
-def _anchored_fit(x, y, fit, plain, relative=False):
-    """Non-negative least squares of the time above no AA's on `x` with no intercept (a program
-    whose regressors are all zero is timed as no AA), of the residuals relative to `y` when
-    `relative`; predictions for every row."""
-    scale = x[fit].max(0) + 1e-12
-    weight = 1.0 / y[fit] if relative else np.ones(int(fit.sum()))
-    coef, _ = nnls(x[fit] / scale * weight[:, None], (y[fit] - plain) * weight)
-    return plain + x @ (coef / scale)
-
-
-def _above_none(costs, genomes):
-    """Priced operations above the plain program's per family: each node's price in its family
-    less its price under `none` (which computes what the plain program does)."""
-    genomes = np.asarray(genomes)
-    none = smoothjax.FAMILIES.index("none")
-    nodes = np.arange(genomes.shape[-2])
-    extra = costs.table[nodes, genomes[..., 0], genomes[..., 2]] - costs.table[nodes, none, 0]
-    return np.stack([np.where(genomes[..., 0] == f, extra, 0.0).sum(-1)
-                     for f in range(len(smoothjax.FAMILIES))], axis=-1)
-
-
 def _leave_one_out(x, y, rows):
     """Each row of `rows` predicted by the fit to every other measured program."""
     predicted = []
@@ -183,10 +162,7 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     print(f"  fitted to the presets and {EXTRA} validation programs, on the other "
           f"{val.sum() - EXTRA} (mean of {SPLITS} random draws):")
     draws = {"per family, presets only": [], "per family": [], "per family + mc boundaries": [],
-             "per family + mc boundaries, relative": [], "this code's CostModel": [],
-             "above none + mc boundaries, anchored at no AA": [],
-             "above none + mc boundaries, anchored, relative": []}
-    above = np.hstack([_above_none(costs, genomes), costs.mc_boundaries(genomes)])
+             "per family + mc boundaries, relative": [], "this code's CostModel": []}
     for fit, held in _splits(cal, val, np.random.default_rng(0)):
         draws["per family, presets only"].append(
             spearman(_nonnegative_fit(regressors["per family"], seconds, cal)[held], seconds[held]))
@@ -197,10 +173,6 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         draws["per family + mc boundaries, relative"].append(spearman(predicted[held], seconds[held]))
         model = CostModel.fit(costs, plain, list(genomes[fit]), list(seconds[fit]))
         draws["this code's CostModel"].append(spearman(model.seconds(genomes[held]), seconds[held]))
-        for label, relative in (("above none + mc boundaries, anchored at no AA", False),
-                                ("above none + mc boundaries, anchored, relative", True)):
-            predicted = _anchored_fit(above, seconds, fit, plain, relative=relative)[held]
-            draws[label].append(spearman(predicted, seconds[held]))
     for label, values in draws.items():
         found[f"{label} (presets + {EXTRA})"] = float(np.mean(values))
         print(f"  {label:50s} Spearman {np.mean(values):.3f}")

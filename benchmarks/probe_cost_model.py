@@ -12,9 +12,7 @@ Spearman correlation with the measured times, on the validation individuals, of
   the Monte Carlo boundaries (`NodeCosts.mc_boundaries`) added: fitted to the presets alone,
   and to every other timed program (leave one out);
 - fits to the presets plus 6 of the validation programs, on the other 24 (what calibrating on
-  a few mixed programs, `prepare(mixed_calibration=6)`, is expected to give), the search's
-  regressors and, anchored at no AA (the time above no AA's on each family's priced
-  operations above `none`'s, no intercept), in absolute and relative residuals.
+  a few mixed programs, `prepare(mixed_calibration=6)`, is expected to give).
 With `--programs`, first every timed program: time and priced operations relative to no AA's
 and its nodes per family.
 
