@@ -12,12 +12,13 @@ from jax._src.interpreters import partial_eval as pe  # dce_jaxpr: no public equ
 from scipy.optimize import nnls
 
 import smoothjax
-from smoothjax import _cost
+from smoothjax import FAMILIES, _cost
 from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
-from smoothjax.search import CostModel, StaticTimer, spearman
+from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
 from smoothjax.search._cost_model import source_fingerprint
-from smoothjax.search._genetic import initial_guesses
+from smoothjax.search._genetic import Operators, initial_guesses, mixed_genomes
+from smoothjax.search._search import MIXED_CALIBRATION_SEED
 
 from ._scene import KEY, SIGMA_PX
 
@@ -59,6 +60,10 @@ def _measured(name, width, height, out, budget, source):
     rows = [(group, np.asarray(g, np.int32), timer.cached_seconds(g))
             for group, genomes in (("calibration", guesses), ("validation", evaluated[picks]))
             for g in genomes]
+    # The random mixed programs the search calibrated on with the presets (`prepare`).
+    ops = Operators(nodes, GeneticConfig(families=FAMILIES))
+    rows += [("mixed", g, timer.cached_seconds(g)) for g in mixed_genomes(
+        ops, budget.mixed_calibration, np.random.default_rng(MIXED_CALIBRATION_SEED))]
     seen = {g.tobytes() for _, g, _ in rows}
     rows += [("other", g, timer.cached_seconds(g)) for g in np.unique(evaluated, axis=0)
              if g.tobytes() not in seen and timer.cached_seconds(g) is not None]
@@ -133,8 +138,9 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     groups = np.array([r[0] for r in rows])
     genomes = np.stack([r[1] for r in rows])
     seconds = np.array([r[2] for r in rows])
-    cal, val = groups == "calibration", groups == "validation"
-    print(f"{name}: {cal.sum()} presets, {val.sum()} validation and {(~cal & ~val).sum()} other "
+    cal, val, mixed = groups == "calibration", groups == "validation", groups == "mixed"
+    print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {val.sum()} validation and "
+          f"{(~cal & ~val & ~mixed).sum()} other "
           f"timed programs; validation times {seconds[val].min() / plain:.1f}x-"
           f"{seconds[val].max() / plain:.1f}x no AA")
     found = {}
@@ -144,6 +150,10 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         found[label] = json.loads(record.read_text())["search"]["cost_model"]["spearman"]
         print(f"  {label:50s} Spearman {found[label]:.3f}")
     on_validation = {"priced operations, table": costs.of(genomes[val])}
+    if mixed.any():  # what the search's validation measures, for this code's model
+        searched = cal | mixed
+        model = CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]))
+        on_validation["this code's CostModel, calibrated as the search is"] = model.seconds(genomes[val])
     if trace:
         traced = _traced_ops(scene, costs, genomes[val], head)
         on_validation["priced operations, own jaxpr"] = traced[:, 0]
