@@ -119,12 +119,11 @@ def _attributed(jaxpr):
 def _list_programs(costs, plain, rows) -> None:
     """Every timed program, fastest first: its group, time and priced operations relative to no
     AA's (the table's price of the all-`none` program) and its nodes per family."""
-    none = np.full_like(rows[0][1], [smoothjax.FAMILIES.index("none"), 0, 0])
-    plain_ops = costs.of(none)
+    plain_ops = costs.of(np.full_like(rows[0][1], [FAMILIES.index("none"), 0, 0]))
     print("  group        time  priced ops  families (nodes)")
     for group, genome, seconds in sorted(rows, key=lambda r: r[2]):
-        counts = np.bincount(genome[:, 0], minlength=len(smoothjax.FAMILIES))
-        families = " ".join(f"{f} {c}" for f, c in zip(smoothjax.FAMILIES, counts) if c)
+        counts = np.bincount(genome[:, 0], minlength=len(FAMILIES))
+        families = " ".join(f"{f} {c}" for f, c in zip(FAMILIES, counts) if c)
         print(f"  {group:11s} {seconds / plain:6.2f}x {costs.of(genome) / plain_ops:9.2f}x  {families}")
 
 
@@ -140,9 +139,8 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     seconds = np.array([r[2] for r in rows])
     cal, val, mixed = groups == "calibration", groups == "validation", groups == "mixed"
     print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {val.sum()} validation and "
-          f"{(~cal & ~val & ~mixed).sum()} other "
-          f"timed programs; validation times {seconds[val].min() / plain:.1f}x-"
-          f"{seconds[val].max() / plain:.1f}x no AA")
+          f"{(~cal & ~val & ~mixed).sum()} other timed programs; validation times "
+          f"{seconds[val].min() / plain:.1f}x-{seconds[val].max() / plain:.1f}x no AA")
     found = {}
     record = out / "scenes" / f"{name}.json"
     if record.exists():

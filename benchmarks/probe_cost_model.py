@@ -51,7 +51,8 @@ def main(argv=None):
     source = commit_source(args.commit) if args.commit else None
     names = (sorted(p.stem for p in (args.out / "scenes").glob("*.json")) if args.scene == "all"
              else [args.scene])
-    found = {name: report(name, args.out, BUDGETS[args.budget], args.trace, source, args.programs) for name in names}
+    found = {name: report(name, args.out, BUDGETS[args.budget], args.trace, source, args.programs)
+             for name in names}
     if len(found) > 1:
         summary(found)
 

@@ -29,9 +29,9 @@ PRICES: dict[str, float] = {
     "sinh": 10.0, "cosh": 10.0, "sqrt": 2.0, "rsqrt": 2.0, "cbrt": 6.0, "div": 2.0,
     "integer_pow": 2.0,
 }
-# The families whose mean reads its inputs' variances; `delta` and `none` evaluate the primitive
-# at the input means and read the variances only for their own output's variance.
-_MEAN_READS_VARIANCE = frozenset(FAMILIES.index(f) for f in ("gaussian", "dorn", "mc", "box", "tent", "quadrature"))
+# The families that evaluate the primitive at the input means, reading the input variances only
+# for their own output's variance; every other family's mean reads them.
+_AT_MEANS = (FAMILIES.index("delta"), FAMILIES.index("none"))
 _FREE = {"broadcast_in_dim", "reshape", "squeeze", "convert_element_type", "jit", "pjit",
          "copy", "copy_p", "expand_dims", "iota"}
 _SCOPE = re.compile(r"sjnode_(\d+)")
@@ -96,7 +96,7 @@ class NodeCosts:
         if not self.nodes:
             return family, price
         none = FAMILIES.index("none")
-        cheap = ~self.variance_read(genome) & np.isin(self._applied(family), (FAMILIES.index("delta"), none))
+        cheap = ~self.variance_read(genome) & np.isin(self._applied(family), _AT_MEANS)
         return np.where(cheap, none, family), np.where(cheap, self.table[:, none, 0], price)
 
     def _applied(self, family: np.ndarray) -> np.ndarray:
@@ -109,6 +109,10 @@ class NodeCosts:
     def _applies(self) -> np.ndarray:
         """`[node, family]`: whether the family applies to the node."""
         return np.array([[f in node.families for f in FAMILIES] for node in self.nodes], bool)
+
+    @functools.cached_property
+    def _flat(self) -> np.ndarray:
+        return np.array([node.flat for node in self.nodes], bool)
 
     def variance_read(self, genome: Any) -> np.ndarray:
         """Whether each node's output variance is read by a later node, `(..., num_nodes)`: by
@@ -124,8 +128,8 @@ class NodeCosts:
         """
         genome = np.asarray(genome)
         family = self._applied(genome[..., 0])
-        reads_mean = np.isin(family, list(_MEAN_READS_VARIANCE))
-        passes = ~reads_mean & ~np.array([node.flat for node in self.nodes], bool)
+        reads_mean = ~np.isin(family, _AT_MEANS)
+        passes = ~reads_mean & ~self._flat
         read = np.zeros(family.shape, bool)
         for node in reversed(self.nodes):  # a node's consumers come after it
             for j in self._consumers[node.index]:
