@@ -62,8 +62,8 @@ class Budget:
 
 BUDGETS = {
     "smoke": Budget(
-        "smoke", GeneticConfig(population=6, generations=2, restarts=1),
-        GeneticConfig(population=4, generations=1, restarts=1),
+        "smoke", GeneticConfig(population=6, generations=2, restarts=1, bred_calibration=2),
+        GeneticConfig(population=4, generations=1, restarts=1, bred_calibration=2),
         training_points=256, validate=3, adjust=1, adjust_steps=6, denoise=1,
         denoise_hs=(10.0,), calibration=("gaussian", "box", "msaa2", "msaa8"), mixed_calibration=2,
     ),
@@ -81,6 +81,10 @@ BUDGETS = {
         GeneticConfig(population=20, generations=10, restarts=1),
         training_points=5000, validate=30, adjust=4, adjust_steps=150, denoise=2,
         denoise_hs=(5.0, 10.0, 15.0, 20.0),
+        # Six of the search's own individuals calibrate the cost model (GeneticConfig's
+        # bred_calibration) instead of random mixed programs, which rank real timings worse
+        # and take two to three times longer to compile.
+        mixed_calibration=0,
     ),
 }
 

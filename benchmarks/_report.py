@@ -147,7 +147,8 @@ def _phases(r: dict[str, Any]) -> str:
         return ""
     stride = r["search"].get("block_stride", 1)
     where = f" on one block of rows in {stride}" if stride > 1 else ""
-    return (f"; genetic search {p['genetic']:.0f} s, cost-model validation {p['validation']:.0f} s, "
+    bred = f", timing {p['calibration']:.0f} s of its individuals for the cost model" if "calibration" in p else ""
+    return (f"; genetic search {p['genetic']:.0f} s{bred}, cost-model validation {p['validation']:.0f} s, "
             f"frontier timing {p['retime']:.0f} s, {p['timed']} programs timed{where}")
 
 

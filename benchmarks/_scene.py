@@ -278,8 +278,11 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
         searches[method] = (result, time.perf_counter() - t0)
 
     log("rendering and timing the frontiers")
+    # The cheap uniform programs of both searches are in ours' space too (uniform dorn is an
+    # initial guess of ours): rendered with ours' frontier, a Dorn-only point that only noise
+    # kept off ours' training frontier is not lost to the comparison.
     ours = _frontier_variants(bench, searches["ours"][0], "ours", gt,
-                              _uniform_points(setup, searches["ours"][0], ("none", "delta")))
+                              _uniform_points(setup, searches["ours"][0], ("none", "delta", "dorn")))
     dorn = _frontier_variants(bench, searches["dorn"][0], "dorn", gt,
                               _uniform_points(setup, searches["dorn"][0], ("none", "dorn")))
     stats: dict[str, Any] = {}

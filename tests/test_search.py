@@ -396,21 +396,63 @@ def test_retimed_frontier_is_all_measured(setup):
         assert p.seconds == setup.timer.seconds(p.policy.genome)
     # The phases add up to the run's wall time; every program timed in the run is counted.
     phases = result.phases_s
-    assert sum(phases[k] for k in ("genetic", "validation", "retime")) == pytest.approx(result.elapsed_s)
-    assert min(phases["genetic"], phases["validation"], phases["retime"]) >= 0
+    steps = ("genetic", "calibration", "validation", "retime")
+    assert sum(phases[k] for k in steps) == pytest.approx(result.elapsed_s)
+    assert min(phases[k] for k in steps) >= 0
     # (the retiming can also time candidates that then fall off the frontier)
     assert phases["timed"] == len(setup.timer.cache) - cached_before
 
 
 def test_frontier_leaves_out_predicted_times_when_rounds_run_out(setup, monkeypatch):
     """With no retiming round left, the frontier is made of the programs already timed (the
-    validation's) instead of keeping predicted times."""
+    validation's and the cost model's calibration programs) instead of keeping predicted times."""
     monkeypatch.setattr(smoothjax.search._search, "RETIME_ROUNDS", 0)
     result = run(setup, GeneticConfig(population=8, generations=2, restarts=1, seed=12),
                  progress=False, retime=True, validate=5)
-    validated = [np.asarray(g) for g in result.validation["genomes"]]
+    timed = [np.asarray(g) for g in result.validation["genomes"]] + list(result.cost_model.fit_genomes)
     assert result.frontier and all(p.measured for p in result.frontier)
-    assert all(any(np.array_equal(p.policy.genome, g) for g in validated) for p in result.frontier)
+    assert all(any(np.array_equal(p.policy.genome, g) for g in timed) for p in result.frontier)
+    assert all(p.seconds == setup.timer.cached_seconds(p.policy.genome) for p in result.frontier)
+
+
+def test_search_refits_the_cost_model_on_its_own_individuals(setup, reference):
+    """After generation `calibration_generation` of the first restart, `bred_calibration`
+    distinct evaluated individuals (not calibration programs) are timed and the model that
+    ranks the rest of the search is refitted with them; the validation times other programs."""
+    config = search_job.CONFIG
+    result = run(setup, config, progress=False, retime=False, validate=5)
+    before = len(setup.cost_model.fit_genomes)
+    bred = result.cost_model.fit_genomes[before:]
+    assert len(bred) == config.bred_calibration == 6
+    keys = [genome_key(g) for g in bred]
+    fitted = {genome_key(g) for g in setup.cost_model.fit_genomes}
+    generation = min(config.calibration_generation, config.generations - 1)
+    early = {genome_key(g) for g in reference.genomes[:(generation + 1) * config.population]}
+    assert len(set(keys)) == len(keys) and set(keys) <= early and not set(keys) & fitted
+    assert result.cost_model.fit_seconds[before:] == [setup.timer.cached_seconds(g) for g in bred]
+    validated = {genome_key(np.asarray(g)) for g in result.validation["genomes"]}
+    assert not validated & (fitted | set(keys))
+    off = run(setup, dataclasses.replace(config, bred_calibration=0), progress=False, retime=False)
+    assert off.cost_model is setup.cost_model and off.phases_s["calibration"] < 1.0
+
+
+def test_a_resumed_search_takes_its_bred_timings_from_the_checkpoint(setup, reference, tmp_path):
+    """The individuals timed for the cost model are saved with the checkpoint: a resumed run
+    refits the same model without timing anything, even with an empty timing cache."""
+    checkpoint = tmp_path / "search.npz"
+    with pytest.raises(SearchInterrupted):
+        run(setup, search_job.CONFIG, checkpoint=checkpoint, progress=False, retime=False, stop_after=4)
+
+    class NoTiming:
+        measured = 0
+
+        def seconds(self, genome):
+            raise AssertionError("a resumed search timed a program")
+
+    resumed = run(dataclasses.replace(setup, timer=NoTiming()), search_job.CONFIG,
+                  checkpoint=checkpoint, progress=False, retime=False)
+    np.testing.assert_array_equal(resumed.genomes, reference.genomes)
+    np.testing.assert_array_equal(resumed.predicted_relative, reference.predicted_relative)
 
 
 def test_times_measured_elsewhere_are_not_timed_again(setup):

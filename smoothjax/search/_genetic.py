@@ -29,6 +29,11 @@ class GeneticConfig:
       in the weighted list that crossover with an initial guess draws from (5 and 1: each family
       as much weight as all five MSAA counts together).
     - `max_retries`: attempts at an unseen genome before accepting a duplicate.
+    - `bred_calibration`, `calibration_generation`: after generation `calibration_generation`
+      of the first restart (or its last generation), this many of the individuals evaluated so
+      far are timed for real and the cost model is refitted with them, so that the rest of the
+      search ranks programs with a model calibrated on programs like the ones it breeds (0:
+      never).
 
     !!! Example
         ```python
@@ -49,6 +54,8 @@ class GeneticConfig:
     max_retries: int = 100
     family_weight: int = 5
     msaa_weight: int = 1
+    bred_calibration: int = 6
+    calibration_generation: int = 4
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)

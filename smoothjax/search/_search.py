@@ -236,9 +236,13 @@ class SearchResult:
       Table 2; correlation over the nodes with two random operands).
     - `validation`: the cost model against real timings (Spearman's rank correlation), if run.
     - `elapsed_s`, `evaluations`: wall time of `run` and number of population evaluations.
-    - `phases_s`: wall time of the genetic search (`genetic`), the cost model's validation
-      (`validation`) and the frontier's real timings (`retime`), and the number of programs
-      timed for real in `run` (`timed`; cached timings are not counted).
+    - `cost_model`: the model that ranked the search's individuals (the setup's, refitted with
+      the timed individuals of `GeneticConfig.bred_calibration`).
+    - `phases_s`: wall time of the genetic search (`genetic`), the timing of its own
+      individuals that the cost model is refitted with (`calibration`, see
+      `GeneticConfig.bred_calibration`), the cost model's validation (`validation`) and the
+      frontier's real timings (`retime`), and the number of programs timed for real in `run`
+      (`timed`; cached timings are not counted).
 
     !!! Example
         ```python
@@ -260,6 +264,7 @@ class SearchResult:
     config: GeneticConfig
     plain_seconds: float
     phases_s: dict[str, float] = dataclasses.field(default_factory=dict)
+    cost_model: CostModel | None = None
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -305,8 +310,8 @@ def run(
     - `checkpoint`: an npz path written after every generation; a run with the same setup and
       config resumes from it and ends with the same frontier as an uninterrupted run.
     - `progress`: print a progress bar on stderr.
-    - `validate`: time this many random evaluated individuals for real and report the cost
-      model's rank correlation.
+    - `validate`: time this many random evaluated individuals for real (none of those the
+      cost model was fitted to) and report the cost model's rank correlation.
     - `retime`: time every frontier point for real: the frontier's unmeasured members are
       timed until it has none (at most `RETIME_ROUNDS` rounds; candidates still unmeasured
       after them are left out).
@@ -330,8 +335,9 @@ def run(
     config = dataclasses.replace(config, families=tuple(f for f in config.families if f in setup.families))
     start = time.perf_counter()
     ops = Operators(setup.nodes, config)
-    model = setup.cost_model
     state = _resume(checkpoint, setup, config)
+    model = _bred_model(setup, state["bred"])
+    calibration_s, timed_before = 0.0, setup.timer.measured
     total = config.restarts * config.generations
     bar = Progress(total, label="search", enabled=progress)
     evaluations = 0
@@ -345,11 +351,16 @@ def run(
         population = state["population"]
         errors = _errors(setup, population, known)
         evaluations += 1
-        times = model.relative(np.stack(population))
         r, g = state["restart"], state["generation"]
         state["genomes"].extend(population)
         state["errors"].extend(errors.tolist())
         state["labels"].extend(_labels(population, ops, r, g))
+        if (r, g) == (0, min(config.calibration_generation, config.generations - 1)):
+            t0 = time.perf_counter()
+            state["bred"] = _time_bred(setup, state["genomes"], config)
+            model = _bred_model(setup, state["bred"])
+            calibration_s += time.perf_counter() - t0
+        times = model.relative(np.stack(population))
         state["generation"] += 1
         if state["generation"] >= config.generations:
             state["restart"] += 1
@@ -370,19 +381,22 @@ def run(
             bar.close()
             raise SearchInterrupted(evaluations)
     bar.close()
-    timed_before, genetic_end = setup.timer.measured, time.perf_counter()
+    genetic_end = time.perf_counter()
     genomes = np.stack(state["genomes"])
     errors = np.asarray(state["errors"])
     labels = state["labels"]
     validation = None
-    if validate:  # the model that guided the search, against real timings
-        picks = np.random.default_rng(config.seed + 1000).choice(len(genomes), size=min(validate, len(genomes)), replace=False)
+    if validate:  # the model that guided the search, against real timings of other programs
+        fitted = {genome_key(g) for g in model.fit_genomes}
+        pool = [i for i, g in enumerate(genomes) if genome_key(g) not in fitted]
+        picks = np.random.default_rng(config.seed + 1000).choice(pool, size=min(validate, len(pool)), replace=False)
         validation = model.validate(setup.timer, [genomes[i] for i in picks])
     validation_end = time.perf_counter()
-    frontier = _final_frontier(setup, genomes, errors, labels, retime, validation, frontier_step)
+    frontier = _final_frontier(setup, model, genomes, errors, labels, retime, validation, frontier_step)
     end = time.perf_counter()
-    phases = {"genetic": genetic_end - start, "validation": validation_end - genetic_end,
-              "retime": end - validation_end, "timed": setup.timer.measured - timed_before}
+    phases = {"genetic": genetic_end - start - calibration_s, "calibration": calibration_s,
+              "validation": validation_end - genetic_end, "retime": end - validation_end,
+              "timed": setup.timer.measured - timed_before}
     return SearchResult(
         frontier=frontier,
         genomes=genomes,
@@ -396,7 +410,30 @@ def run(
         config=config,
         plain_seconds=model.plain_seconds,
         phases_s=phases,
+        cost_model=model,
     )
+
+
+def _time_bred(setup: Setup, genomes: Sequence[np.ndarray], config: GeneticConfig
+               ) -> tuple[list[np.ndarray], list[float]]:
+    """Real times of `config.bred_calibration` distinct individuals drawn from `genomes`
+    (those the cost model was not fitted to), for `_bred_model`."""
+    fitted = {genome_key(g) for g in setup.cost_model.fit_genomes}
+    distinct: dict[bytes, np.ndarray] = {}
+    for g in genomes:
+        if genome_key(g) not in fitted:
+            distinct.setdefault(genome_key(g), np.asarray(g))
+    pool = list(distinct.values())
+    count = min(config.bred_calibration, len(pool))
+    picks = [pool[i] for i in np.random.default_rng(config.seed + 2000).choice(len(pool), count, replace=False)]
+    return picks, [setup.timer.seconds(g) for g in picks]
+
+
+def _bred_model(setup: Setup, bred: tuple[list[np.ndarray], list[float]]) -> CostModel:
+    """The setup's cost model refitted with the search's own timed individuals (none yet:
+    the setup's model)."""
+    genomes, seconds = bred
+    return setup.cost_model.refit(genomes, seconds) if len(genomes) else setup.cost_model
 
 
 def _errors(setup: Setup, population: list[np.ndarray], known: dict) -> np.ndarray:
@@ -426,7 +463,7 @@ def _labels(population, ops: Operators, restart: int, generation: int) -> list[s
     return [guesses.get(genome_key(p), f"r{restart}g{generation}") for p in population]
 
 
-def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
+def _final_frontier(setup: Setup, model: CostModel, genomes, errors, labels, retime: bool,
                     validation: dict | None = None, step: float = 0.0) -> list[FrontierPoint]:
     """The frontier over every individual, with its times measured for real: re-time the
     frontier's members until every member of the recomputed frontier is measured. After each
@@ -437,14 +474,16 @@ def _final_frontier(setup: Setup, genomes, errors, labels, retime: bool,
     for i, g in enumerate(genomes):
         unique.setdefault(genome_key(g), i)
     index = np.asarray(sorted(unique.values()))
-    model = setup.cost_model
     seconds = model.seconds(genomes[index])
     measured = np.zeros(len(index), bool)
     timed_genomes = [np.asarray(g) for g in validation["genomes"]] if validation else []
     timed_seconds = list(validation["measured_s"]) if validation else []
-    # Candidates the validation already timed start with their real times.
+    # Candidates already timed start with their real times: the validation's, and with
+    # retiming the cost model's calibration programs (uniform dorn, say, which the model may
+    # price off the frontier).
+    fitted = (list(model.fit_genomes), list(model.fit_seconds)) if retime else ([], [])
     position = {genome_key(genomes[j]): i for i, j in enumerate(index)}
-    for g, sec in zip(timed_genomes, timed_seconds):
+    for g, sec in zip(fitted[0] + timed_genomes, fitted[1] + timed_seconds):
         i = position.get(genome_key(g))
         if i is not None:
             seconds[i], measured[i] = sec, True
@@ -507,7 +546,7 @@ def _fresh_state(config: GeneticConfig) -> dict[str, Any]:
     return {
         "restart": 0, "generation": 0, "population": None,
         "rng": np.random.default_rng(config.seed), "seen": set(),
-        "genomes": [], "errors": [], "labels": [],
+        "genomes": [], "errors": [], "labels": [], "bred": ([], []),
     }
 
 
@@ -525,6 +564,8 @@ def _save(path, setup: Setup, config: GeneticConfig, state: dict) -> None:
         "genomes": np.asarray(state["genomes"], np.int32).reshape(-1, n, 3),
         "errors": np.asarray(state["errors"], np.float64),
         "population": np.asarray(state["population"] if state["population"] is not None else np.zeros((0, n, 3)), np.int32),
+        "bred_genomes": np.asarray(state["bred"][0], np.int32).reshape(-1, n, 3),
+        "bred_seconds": np.asarray(state["bred"][1], np.float64),
     }
     _checkpoint.save(path, meta, **arrays)
 
@@ -545,6 +586,7 @@ def _resume(path, setup: Setup, config: GeneticConfig) -> dict[str, Any]:
     state.update(
         restart=meta["restart"], generation=meta["generation"], population=population, rng=rng,
         seen=seen, genomes=genomes, errors=list(arrays["errors"]), labels=list(meta["labels"]),
+        bred=(list(arrays["bred_genomes"]), arrays["bred_seconds"].tolist()),
     )
     return state
 
