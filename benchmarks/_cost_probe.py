@@ -53,17 +53,24 @@ def _measured(name, width, height, out, budget, source):
     if plain is None:
         raise SystemExit(f"no timings of this code in {cache}: give the --commit that made them "
                          "and the same JAX and XLA flags")
-    evaluated = np.asarray(np.load(out / "cache" / f"{name}-{width}x{height}-ours.npz")["genomes"], np.int32)
-    picks = np.random.default_rng(budget.search.seed + 1000).choice(
-        len(evaluated), size=min(budget.validate, len(evaluated)), replace=False)
+    checkpoint = np.load(out / "cache" / f"{name}-{width}x{height}-ours.npz")
+    evaluated = np.asarray(checkpoint["genomes"], np.int32)
     guesses, _, _ = initial_guesses(len(nodes), budget.search)
-    rows = [(group, np.asarray(g, np.int32), timer.cached_seconds(g))
-            for group, genomes in (("calibration", guesses), ("validation", evaluated[picks]))
-            for g in genomes]
-    # The random mixed programs the search calibrated on with the presets (`prepare`).
+    # The random mixed programs the search calibrated on with the presets (`prepare`), and the
+    # individuals it refitted its model with (`bred_calibration`; older searches had none).
     ops = Operators(nodes, GeneticConfig(families=FAMILIES))
-    rows += [("mixed", g, timer.cached_seconds(g)) for g in mixed_genomes(
-        ops, budget.mixed_calibration, np.random.default_rng(MIXED_CALIBRATION_SEED))]
+    mixed = mixed_genomes(ops, budget.mixed_calibration, np.random.default_rng(MIXED_CALIBRATION_SEED))
+    bred = np.asarray(checkpoint["bred_genomes"], np.int32) if "bred_genomes" in checkpoint else []
+    # The validation's picks: since the bred calibration, among the programs the model was not
+    # fitted to; before, among all.
+    fitted = {np.asarray(g, np.int32).tobytes() for g in [*guesses, *mixed, *bred]} if len(bred) else set()
+    pool = [i for i, g in enumerate(evaluated) if g.tobytes() not in fitted]
+    picks = np.random.default_rng(budget.search.seed + 1000).choice(
+        pool, size=min(budget.validate, len(pool)), replace=False)
+    rows = [(group, np.asarray(g, np.int32), timer.cached_seconds(g))
+            for group, genomes in (("calibration", guesses), ("validation", evaluated[picks]),
+                                   ("mixed", mixed), ("bred", bred))
+            for g in genomes]
     seen = {g.tobytes() for _, g, _ in rows}
     rows += [("other", g, timer.cached_seconds(g)) for g in np.unique(evaluated, axis=0)
              if g.tobytes() not in seen and timer.cached_seconds(g) is not None]
@@ -137,9 +144,9 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     groups = np.array([r[0] for r in rows])
     genomes = np.stack([r[1] for r in rows])
     seconds = np.array([r[2] for r in rows])
-    cal, val, mixed = groups == "calibration", groups == "validation", groups == "mixed"
-    print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {val.sum()} validation and "
-          f"{(~cal & ~val & ~mixed).sum()} other timed programs; validation times "
+    cal, val, mixed, bred = (groups == g for g in ("calibration", "validation", "mixed", "bred"))
+    print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {bred.sum()} bred, {val.sum()} "
+          f"validation and {(~cal & ~val & ~mixed & ~bred).sum()} other timed programs; validation times "
           f"{seconds[val].min() / plain:.1f}x-{seconds[val].max() / plain:.1f}x no AA")
     found = {}
     record = out / "scenes" / f"{name}.json"
@@ -148,8 +155,8 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         found[label] = json.loads(record.read_text())["search"]["cost_model"]["spearman"]
         print(f"  {label:50s} Spearman {found[label]:.3f}")
     on_validation = {"priced operations, table": costs.of(genomes[val])}
-    if mixed.any():  # what the search's validation measures, for this code's model
-        searched = cal | mixed
+    if mixed.any() or bred.any():  # what the search's validation measures, for this code's model
+        searched = cal | mixed | bred
         model = CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]))
         on_validation["this code's CostModel, calibrated as the search is"] = model.seconds(genomes[val])
     if trace:

@@ -159,10 +159,17 @@ def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], s
         frame=lambda fn: bench.frame(fn, block_stride=stride),
         calibration=bench.budget.calibration, mixed_calibration=bench.budget.mixed_calibration,
         # no AA and MSAA were just timed on this frame (when the search times whole frames):
-        # the cost model's calibration reuses them
-        measured={("plain" if v.method == "no AA" else v.label): v.ms / 1e3 for v in measured
-                  } if stride == 1 else None,
+        # the cost model's calibration reuses them, as the timer records times (relative to no
+        # AA's, timed alternately with it, times no AA's)
+        measured=_as_timer_records(measured) if stride == 1 else None,
     )
+
+
+def _as_timer_records(measured: list[Variant]) -> dict[str, float]:
+    """`prepare(measured=...)` of no AA (first) and the other variants: no AA's milliseconds,
+    and each other variant's time relative to it times those (as the timer records times)."""
+    noaa, *others = measured
+    return {"plain": noaa.ms / 1e3} | {v.label: v.relative_time * noaa.ms / 1e3 for v in others}
 
 
 def _frontier_variants(bench: SceneBench, result, method: str, gt, extra=()) -> list[Variant]:

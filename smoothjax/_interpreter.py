@@ -421,9 +421,7 @@ class Interpreter:
         if self.recorded is None or node.path in self.recorded:
             return
         aval = _out_avals(node.eqn)[0]
-        inputs = sorted(
-            {v.cache["producer"] for v in invals if is_random(v) and "producer" in v.cache}
-        )
+        inputs = sorted(set().union(*(v.cache.get("producers", ()) for v in invals if is_random(v))))
         self.recorded[node.path] = NodeInfo(
             index=len(self.recorded),
             path=node.path,
@@ -440,14 +438,16 @@ class Interpreter:
     def _note_producers(self, eqn, invals, outs, node_index) -> None:
         if self.recorded is None:
             return
-        if node_index is None:  # non-node: pass the producers of the inputs through
-            sources = [v.cache["producer"] for v in invals if is_random(v) and "producer" in v.cache]
-            if not sources:
+        if node_index is None:  # non-node: pass every input's producers through (x + y feeds
+            # its consumers from the nodes of both operands)
+            producers = frozenset().union(*(v.cache.get("producers", ()) for v in invals if is_random(v)))
+            if not producers:
                 return
-            node_index = sources[0]
+        else:
+            producers = frozenset((node_index,))
         for out in outs:
             if is_random(out):
-                out.cache["producer"] = node_index
+                out.cache["producers"] = producers
 
 
 def _scale_spread(value: Random, factor: Any) -> Random:

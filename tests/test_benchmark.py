@@ -49,7 +49,9 @@ def test_outputs_and_record(smoke):
     # The cost model was calibrated with the no-AA and MSAA times measured just before.
     (timings,) = (out / "cache" / "checkerboard-48x32").glob("timings-*.json")
     cached = set(json.loads(timings.read_text()).values())
-    assert {v["ms"] / 1e3 for v in [record["no_aa"], *record["msaa"]]} <= cached
+    # (as the timer records: relative to no AA's, times no AA's)
+    noaa_ms = record["no_aa"]["ms"]
+    assert {noaa_ms / 1e3} | {v["relative_time"] * noaa_ms / 1e3 for v in record["msaa"]} <= cached
 
 
 def test_a_resumed_search_shows_no_search_time(smoke):

@@ -60,6 +60,19 @@ def test_nodes_know_a_zero_derivative(fn, flat):
     assert node.flat is flat
 
 
+@pytest.mark.parametrize("join", [
+    lambda a, b: jnp.where(jnp.arange(a.shape[0]) > 3, a, b),  # select_n on an exact predicate
+    lambda a, b: jnp.concatenate([a, b]),
+    lambda a, b: jnp.stack([a, b])[::-1],
+])
+def test_node_inputs_follow_every_operand_of_a_non_node_operation(join):
+    """`NodeInfo.inputs` lists every node that feeds a node, also through a non-node
+    operation that joins two nodes' outputs (the cost model's liveness and Monte Carlo
+    boundaries, and subtree mutation, read these edges)."""
+    nodes = smoothjax.nodes(lambda x: jnp.cos(join(jnp.sin(x), jnp.exp(x))), XS, sigma=0.5)
+    assert [(n.primitive, n.inputs) for n in nodes] == [("sin", ()), ("exp", ()), ("cos", (0, 1))]
+
+
 def test_python_float_and_float32_arguments_give_the_same_nodes():
     # A weakly typed 0.0 and a float32 0.0 trace to different jaxprs; the transform makes them
     # strongly typed so that a policy recorded with one applies to calls with the other.

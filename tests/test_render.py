@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -219,6 +220,12 @@ def test_timing_harness_returns_consistent_figures():
     assert tm.as_dict()["label"] == "msaa4"
     alone = time_render(lambda: render_planar(fn, 48, 32), runs=6)
     assert alone.ratio is None and len(alone.runs) == 6
+    # A quick render runs on until its runs add up to min_seconds, at most max_runs times.
+    longer = time_render(lambda: render_planar(fn, 48, 32), runs=5, min_seconds=60.0, max_runs=9,
+                         baseline=lambda: render_planar(fn, 48, 32))
+    assert len(longer.runs) == len(longer.baseline_runs) == 9
+    slow = time_render(lambda: time.sleep(0.02), runs=5, min_seconds=0.05)
+    assert len(slow.runs) == 5
     with pytest.raises(ValueError):
         time_render(lambda: render_planar(fn, 48, 32), runs=3)
 

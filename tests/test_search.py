@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+import types
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +27,7 @@ from smoothjax.search import (
     shares,
     spearman,
 )
-from smoothjax.search._genetic import Operators, genome_key, initial_population, next_generation
+from smoothjax.search._genetic import Operators, genome_key, initial_population, next_generation, uniform_genome
 
 sys.path.insert(0, str(Path(__file__).parent))
 import search_job  # noqa: E402
@@ -469,3 +470,25 @@ def test_times_measured_elsewhere_are_not_timed_again(setup):
     assert (timer.plain_seconds(), timer.seconds(guesses["msaa8"]), timer.measured) == (0.5, 2.0, 0)
     with pytest.raises(ValueError, match=r"msaa3.*'plain', 'gaussian'"):
         _record_measured(timer, guesses, {"msaa3": 1.0})
+
+
+def test_timer_records_a_program_relative_to_the_plain_one(setup, monkeypatch):
+    """A smoothed program is timed alternately with the unsmoothed one and recorded as the ratio
+    of their medians times the unsmoothed program's own time (drift between measurements
+    cancels); the unsmoothed program itself is timed alone, once."""
+    import smoothjax.render._timing as timing
+    from smoothjax.search._cost_model import StaticTimer
+
+    seen = []
+
+    def fake(call, *, runs, baseline=None, **kw):
+        seen.append(baseline)
+        return types.SimpleNamespace(median_s=0.25 if baseline is None else 9.0,
+                                     ratio=None if baseline is None else 3.0)
+
+    monkeypatch.setattr(timing, "time_render", fake)
+    timer = StaticTimer(search_job.shader, 0.3, 0, search_job.TIME, setup.nodes)
+    genomes = [uniform_genome(len(setup.nodes), f) for f in ("gaussian", "box")]
+    assert [timer.seconds(g) for g in genomes] == [0.75, 0.75]
+    assert timer.plain_seconds() == 0.25 and timer.measured == 3
+    assert seen[0] is None and seen[1] is not None and seen[2] is seen[1]

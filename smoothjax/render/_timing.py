@@ -92,7 +92,8 @@ def _once(call: Callable[[], Any]) -> tuple[float, float]:
 
 def time_render(call: Callable[[], Any], *, label: str = "render", runs: int = 5,
                 warmup: int = 1, baseline: Callable[[], Any] | None = None,
-                baseline_label: str = "no AA") -> Timing:
+                baseline_label: str = "no AA", min_seconds: float = 0.0,
+                max_runs: int = 40) -> Timing:
     """Time a whole-frame render.
 
     **Arguments:**
@@ -102,6 +103,8 @@ def time_render(call: Callable[[], Any], *, label: str = "render", runs: int = 5
     - `label`: a name for the figure.
     - `runs`: timed runs (at least 5); `warmup`: untimed calls first (the first compiles).
     - `baseline`: the no-antialiasing render of the same scene, timed alternately with `call`.
+    - `min_seconds`, `max_runs`: more runs for a quick render: timing goes on past `runs` until
+      the timed runs of `call` add up to `min_seconds` (or `max_runs` are done).
 
     **Returns:** a `Timing`.
 
@@ -123,7 +126,7 @@ def time_render(call: Callable[[], Any], *, label: str = "render", runs: int = 5
         for _ in range(warmup):
             _once(baseline)
     times, cpus, base = [], [], []
-    for _ in range(runs):
+    while len(times) < runs or (sum(times) < min_seconds and len(times) < max_runs):
         w, c = _once(call)
         times.append(w)
         cpus.append(c)

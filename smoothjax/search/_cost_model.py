@@ -30,6 +30,10 @@ from .._policy import FAMILIES, Policy, write_json_atomic
 #: Smoothed programs a `StaticTimer` keeps (with their compilations) for reuse.
 KEPT_PROGRAMS = 64
 
+#: A quick program is timed for more than the 5 runs, until its runs add up to this (at most
+#: 40 runs): its ratio to no AA spreads less (`benchmarks/probe_timing_noise.py`).
+MIN_TIMED_SECONDS = 0.1
+
 
 def spearman(a: Sequence[float], b: Sequence[float]) -> float:
     """Spearman's rank correlation (average ranks for ties).
@@ -82,6 +86,14 @@ def _code_flags() -> str:
 class StaticTimer:
     """Times static smoothed programs on the timing input, with a JSON cache.
 
+    A program is timed alternately with the unsmoothed one, and its time recorded as the
+    median ratio of the two times the unsmoothed program's own time (`plain_seconds`, timed
+    once): on a shared machine the speed drifts between measurements minutes apart, and the
+    ratio cancels that drift where absolute times would reorder the programs. A quick program
+    gets more runs (`MIN_TIMED_SECONDS`). On sin_quadratic, repeated timings of one program
+    spread by 13% in absolute seconds (5 or 40 runs), 5% as ratios of 5 runs and 2% of 40
+    (coefficients of variation, `python -m benchmarks.probe_timing_noise sin_quadratic`).
+
     **Arguments:**
 
     - `fun`, `sigma`, `argnums`, `key`: as for `smoothjax.smooth`.
@@ -124,6 +136,7 @@ class StaticTimer:
                         f"{jax.__version__}|{source or _source_fingerprint()}|{_code_flags()}")
         self.measured = 0
         self._programs: collections.OrderedDict[str, Callable] = collections.OrderedDict()
+        self._plain_call: Callable[[], Any] | None = None
 
     def _jitted(self, program: Callable) -> Callable[[], Any]:
         compiled = jax.jit(program)
@@ -172,12 +185,20 @@ class StaticTimer:
         key = self._key(genome)
         if key in self.cache:
             return self.cache[key]
-        timing = time_render(self.frame(program), runs=self.runs)
-        self.cache[key] = timing.median_s
+        if genome is None:
+            seconds = time_render(self.frame(program), runs=self.runs).median_s
+        else:  # relative to the unsmoothed program timed alternately with it (D13)
+            plain = self.plain_seconds()
+            if self._plain_call is None:
+                self._plain_call = self.frame(self.fun)
+            timing = time_render(self.frame(program), runs=self.runs, baseline=self._plain_call,
+                                 min_seconds=MIN_TIMED_SECONDS)
+            seconds = timing.ratio * plain
+        self.cache[key] = seconds
         self.measured += 1
         if self.cache_path:
             write_json_atomic(self.cache_path, self.cache)
-        return timing.median_s
+        return seconds
 
 
 def _regressors(costs: NodeCosts, genomes: Any) -> np.ndarray:

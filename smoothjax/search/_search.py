@@ -166,7 +166,9 @@ def prepare(
       `time_args`).
     - `measured`: seconds already measured on the timing frame, by initial-guess label
       ("plain" for the unsmoothed program, "msaa8", "gaussian", ...): those programs are not
-      timed again (the benchmark has just timed no AA and MSAA on the same frame).
+      timed again (the benchmark has just timed no AA and MSAA on the same frame). Give them
+      as the timer records times: each program's time relative to the unsmoothed program's
+      (timed alternately) times the "plain" seconds.
 
     **Returns:** a `Setup`.
 
