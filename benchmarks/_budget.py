@@ -81,10 +81,6 @@ BUDGETS = {
         GeneticConfig(population=20, generations=10, restarts=1),
         training_points=5000, validate=30, adjust=4, adjust_steps=150, denoise=2,
         denoise_hs=(5.0, 10.0, 15.0, 20.0),
-        # Six of the search's own individuals calibrate the cost model (GeneticConfig's
-        # bred_calibration) instead of random mixed programs, which rank real timings worse
-        # and take two to three times longer to compile.
-        mixed_calibration=0,
     ),
 }
 

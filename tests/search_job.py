@@ -14,7 +14,7 @@ import numpy as np
 
 from smoothjax.search import GeneticConfig, prepare, run
 
-CONFIG = GeneticConfig(population=8, generations=3, restarts=2, seed=3)
+CONFIG = GeneticConfig(population=8, generations=3, restarts=2, seed=3, bred_calibration=6)
 # The search machinery (checkpoints, sharding) does not depend on which families there are:
 # leaving out tent and quadrature halves the compile time of the population program.
 FAMILIES = ("gaussian", "box", "delta", "dorn", "none", "mc")

@@ -32,8 +32,9 @@ class GeneticConfig:
     - `bred_calibration`, `calibration_generation`: after generation `calibration_generation`
       of the first restart (or its last generation), this many of the individuals evaluated so
       far are timed for real and the cost model is refitted with them, so that the rest of the
-      search ranks programs with a model calibrated on programs like the ones it breeds (0:
-      never).
+      search ranks programs with a model calibrated on programs like the ones it breeds (0, the
+      default: never; on eight scenes it ranked no better than `prepare`'s random mixed
+      programs and made the frontier's timing longer, see the README).
 
     !!! Example
         ```python
@@ -54,7 +55,7 @@ class GeneticConfig:
     max_retries: int = 100
     family_weight: int = 5
     msaa_weight: int = 1
-    bred_calibration: int = 6
+    bred_calibration: int = 0
     calibration_generation: int = 4
 
     def as_dict(self) -> dict:
