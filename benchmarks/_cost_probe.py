@@ -106,20 +106,6 @@ def _splits(cal, val, rng):
         yield fit, held
 
 
-def _family_switches(costs, genomes):
-    """Per genome, the node edges whose two ends run different families: (all of them, those
-    whose variance the consumer reads)."""
-    family = costs._applied(genomes[..., 0])
-    read = costs.variance_read(genomes)
-    switches = np.zeros((len(genomes), 2))
-    for node in costs.nodes:
-        for j in node.inputs:
-            differ = family[:, j] != family[:, node.index]
-            switches[:, 0] += differ
-            switches[:, 1] += differ & read[:, j]
-    return switches
-
-
 def _traced_ops(scene, costs, genomes, head):
     out = []
     for g in genomes:
@@ -186,10 +172,7 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         on_validation["priced operations, own jaxpr after DCE"] = traced[:, 1]
     regressors = {"per family": costs.by_family(genomes),
                   "per family + mc boundaries": np.hstack([costs.by_family(genomes),
-                                                           costs.mc_boundaries(genomes)]),
-                  "per family + mc boundaries + family switches": np.hstack([
-                      costs.by_family(genomes), costs.mc_boundaries(genomes),
-                      _family_switches(costs, genomes)])}
+                                                           costs.mc_boundaries(genomes)])}
     for label, x in regressors.items():
         on_validation[f"{label}, fitted to the presets"] = _nonnegative_fit(x, seconds, cal)[val]
         on_validation[f"{label}, relative, fitted to the presets"] = _nonnegative_fit(
@@ -212,10 +195,6 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         draws["per family + mc boundaries, relative"].append(spearman(predicted[held], seconds[held]))
         model = CostModel.fit(costs, plain, list(genomes[fit]), list(seconds[fit]))
         draws["this code's CostModel"].append(spearman(model.seconds(genomes[held]), seconds[held]))
-    for fit, held in _splits(cal, val, np.random.default_rng(0)):
-        predicted = _nonnegative_fit(regressors["per family + mc boundaries + family switches"], seconds, fit)
-        draws.setdefault("per family + mc boundaries + family switches", []).append(
-            spearman(predicted[held], seconds[held]))
     for label, values in draws.items():
         found[f"{label} (presets + {EXTRA})"] = float(np.mean(values))
         print(f"  {label:50s} Spearman {np.mean(values):.3f}")

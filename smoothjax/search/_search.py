@@ -357,7 +357,7 @@ def run(
         state["genomes"].extend(population)
         state["errors"].extend(errors.tolist())
         state["labels"].extend(_labels(population, ops, r, g))
-        if (r, g) == (0, min(config.calibration_generation, config.generations - 1)):
+        if config.bred_calibration and (r, g) == (0, min(config.calibration_generation, config.generations - 1)):
             t0 = time.perf_counter()
             state["bred"] = _time_bred(setup, state["genomes"], config)
             model = _bred_model(setup, state["bred"])
@@ -389,8 +389,7 @@ def run(
     labels = state["labels"]
     validation = None
     if validate:  # the model that guided the search, against real timings of other programs
-        fitted = {genome_key(g) for g in model.fit_genomes}
-        pool = [i for i, g in enumerate(genomes) if genome_key(g) not in fitted]
+        pool = _not_fitted(model, genomes)
         picks = np.random.default_rng(config.seed + 1000).choice(pool, size=min(validate, len(pool)), replace=False)
         validation = model.validate(setup.timer, [genomes[i] for i in picks])
     validation_end = time.perf_counter()
@@ -420,15 +419,19 @@ def _time_bred(setup: Setup, genomes: Sequence[np.ndarray], config: GeneticConfi
                ) -> tuple[list[np.ndarray], list[float]]:
     """Real times of `config.bred_calibration` distinct individuals drawn from `genomes`
     (those the cost model was not fitted to), for `_bred_model`."""
-    fitted = {genome_key(g) for g in setup.cost_model.fit_genomes}
     distinct: dict[bytes, np.ndarray] = {}
-    for g in genomes:
-        if genome_key(g) not in fitted:
-            distinct.setdefault(genome_key(g), np.asarray(g))
+    for i in _not_fitted(setup.cost_model, genomes):
+        distinct.setdefault(genome_key(genomes[i]), np.asarray(genomes[i]))
     pool = list(distinct.values())
     count = min(config.bred_calibration, len(pool))
     picks = [pool[i] for i in np.random.default_rng(config.seed + 2000).choice(len(pool), count, replace=False)]
     return picks, [setup.timer.seconds(g) for g in picks]
+
+
+def _not_fitted(model: CostModel, genomes: Sequence[np.ndarray]) -> list[int]:
+    """Indices of the `genomes` that `model` was not fitted to."""
+    fitted = {genome_key(g) for g in model.fit_genomes}
+    return [i for i, g in enumerate(genomes) if genome_key(g) not in fitted]
 
 
 def _bred_model(setup: Setup, bred: tuple[list[np.ndarray], list[float]]) -> CostModel:
