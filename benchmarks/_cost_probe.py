@@ -61,12 +61,7 @@ def _measured(name, width, height, out, budget, source):
     ops = Operators(nodes, GeneticConfig(families=FAMILIES))
     mixed = mixed_genomes(ops, budget.mixed_calibration, np.random.default_rng(MIXED_CALIBRATION_SEED))
     bred = np.asarray(checkpoint["bred_genomes"], np.int32) if "bred_genomes" in checkpoint else []
-    # The validation's picks: since the bred calibration, among the programs the model was not
-    # fitted to; before, among all.
-    fitted = {np.asarray(g, np.int32).tobytes() for g in [*guesses, *mixed, *bred]} if len(bred) else set()
-    pool = [i for i, g in enumerate(evaluated) if g.tobytes() not in fitted]
-    picks = np.random.default_rng(budget.search.seed + 1000).choice(
-        pool, size=min(budget.validate, len(pool)), replace=False)
+    picks = _validation_picks(evaluated, [*guesses, *mixed, *bred], budget, timer, record)
     rows = [(group, np.asarray(g, np.int32), timer.cached_seconds(g))
             for group, genomes in (("calibration", guesses), ("validation", evaluated[picks]),
                                    ("mixed", mixed), ("bred", bred))
@@ -75,6 +70,24 @@ def _measured(name, width, height, out, budget, source):
     rows += [("other", g, timer.cached_seconds(g)) for g in np.unique(evaluated, axis=0)
              if g.tobytes() not in seen and timer.cached_seconds(g) is not None]
     return scene, head, costs, plain, [r for r in rows if r[2] is not None]
+
+
+def _validation_picks(evaluated, fitted, budget, timer, record):
+    """The validation's picks, drawn as the search drew them: since commit 255e394 among the
+    programs the model was not fitted to, before among all. The draw whose cached times are
+    the record's measured validation times is the one the search made."""
+    fitted = {np.asarray(g, np.int32).tobytes() for g in fitted}
+    reported = ((json.loads(record.read_text())["search"].get("cost_model") or {}).get("measured_s")
+                if record.exists() else None)
+    draws = []
+    for excluded in (fitted, set()):
+        pool = [i for i, g in enumerate(evaluated) if g.tobytes() not in excluded]
+        draws.append(np.random.default_rng(budget.search.seed + 1000).choice(
+            pool, size=min(budget.validate, len(pool)), replace=False))
+        times = [timer.cached_seconds(g) for g in evaluated[draws[-1]]]
+        if reported and None not in times and np.allclose(times, reported, rtol=1e-6):
+            return draws[-1]
+    return draws[0]
 
 
 def _nonnegative_fit(x, y, fit, relative=False):
@@ -172,7 +185,10 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         on_validation["priced operations, own jaxpr after DCE"] = traced[:, 1]
     regressors = {"per family": costs.by_family(genomes),
                   "per family + mc boundaries": np.hstack([costs.by_family(genomes),
-                                                           costs.mc_boundaries(genomes)])}
+                                                           costs.mc_boundaries(genomes)]),
+                  "per family + mc boundaries + linearisation": np.hstack([
+                      costs.by_family(genomes), costs.mc_boundaries(genomes),
+                      costs.linearisation(genomes)[:, None]])}
     for label, x in regressors.items():
         on_validation[f"{label}, fitted to the presets"] = _nonnegative_fit(x, seconds, cal)[val]
         on_validation[f"{label}, relative, fitted to the presets"] = _nonnegative_fit(
@@ -184,11 +200,12 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     print(f"  fitted to the presets and {EXTRA} validation programs, on the other "
           f"{val.sum() - EXTRA} (mean of {SPLITS} random draws):")
     draws = {"per family, presets only": [], "per family": [], "per family + mc boundaries": [],
+             "per family + mc boundaries + linearisation": [],
              "per family + mc boundaries, relative": [], "this code's CostModel": []}
     for fit, held in _splits(cal, val, np.random.default_rng(0)):
         draws["per family, presets only"].append(
             spearman(_nonnegative_fit(regressors["per family"], seconds, cal)[held], seconds[held]))
-        for label in ("per family", "per family + mc boundaries"):
+        for label in ("per family", "per family + mc boundaries", "per family + mc boundaries + linearisation"):
             predicted = _nonnegative_fit(regressors[label], seconds, fit)[held]
             draws[label].append(spearman(predicted, seconds[held]))
         predicted = _nonnegative_fit(regressors["per family + mc boundaries"], seconds, fit, relative=True)

@@ -19,7 +19,7 @@ import jax
 import numpy as np
 
 from ._interpreter import node_consumers
-from ._policy import FAMILIES, SAMPLE_COUNTS, Policy
+from ._policy import CORRELATION_INDEX, CORRELATIONS, FAMILIES, SAMPLE_COUNTS, Policy
 
 # Relative price of one element of each primitive's output.
 PRICES: dict[str, float] = {
@@ -34,7 +34,20 @@ PRICES: dict[str, float] = {
 _AT_MEANS = (FAMILIES.index("delta"), FAMILIES.index("none"))
 _FREE = {"broadcast_in_dim", "reshape", "squeeze", "convert_element_type", "jit", "pjit",
          "copy", "copy_p", "expand_dims", "iota"}
-_SCOPE = re.compile(r"sjnode_(\d+)")
+_SCOPE = re.compile(r"sj(node|lin)_(\d+)")
+# What the rules read, for the liveness of variances, correlations and linearisations (XLA
+# drops what nothing reads). The families whose rule for a binary node reads the operands'
+# correlation (`Node.rho`): Dorn's takes none, Monte Carlo samples; delta reads the affine one
+# whatever the gene says.
+_READS_RHO = tuple(FAMILIES.index(f) for f in ("gaussian", "box", "tent", "quadrature"))
+# Linear primitives: the mean of a + b is the means' sum under every family but quadrature (which
+# integrates) and Monte Carlo (which samples), so it reads neither variances nor correlation;
+# Dorn's mean of any arithmetic operation is the operation on the means.
+_LINEAR = ("add", "add_any", "sub")
+_GAUSSIAN_PRODUCT = tuple(FAMILIES.index(f) for f in ("gaussian", "box", "tent"))  # mean + cov
+_EXACT_MEAN = {FAMILIES.index(f): _LINEAR for f in ("gaussian", "box", "tent")} | {
+    FAMILIES.index("dorn"): ("add", "add_any", "sub", "mul", "div")}
+_ZERO, _AFFINE = CORRELATION_INDEX["zero"], CORRELATION_INDEX["affine"]
 
 
 def _price(eqn: Any) -> float:
@@ -58,11 +71,15 @@ def _subjaxprs(eqn: Any):
 
 
 def attribute(jaxpr: Any, owner: int | None, costs: dict, loops: int = 1) -> None:
-    """Add every equation's price to the node whose scope it is in (sub-jaxprs inherit the
-    scope of the equation that calls them); unscoped work goes to key None."""
+    """Add every equation's price to the node whose scope it is in: key `i` for node i's rule,
+    `("lin", i)` for its linearisation (sub-jaxprs inherit the scope of the equation that calls
+    them); unscoped work goes to key None."""
     for eqn in jaxpr.eqns:
         match = _SCOPE.search(str(eqn.source_info.name_stack))
-        node = int(match.group(1)) if match else owner
+        if match:
+            node = int(match.group(2)) if match.group(1) == "node" else ("lin", int(match.group(2)))
+        else:
+            node = owner
         costs[node] = costs.get(node, 0.0) + _price(eqn) * loops
         inner_loops = loops * int(eqn.params.get("length", 1)) if eqn.primitive.name == "scan" else loops
         for inner in _subjaxprs(eqn):
@@ -74,7 +91,11 @@ class NodeCosts:
     """Priced operations per node, family and count: `table[node, family, count]` (families in
     `smoothjax.FAMILIES` order, counts in `SAMPLE_COUNTS` order; a family that does not apply
     to a node costs what its fallback, the Gaussian rule, costs), plus the policy-independent
-    work `base` (exact parts of the program, structural operations).
+    work `base` (exact parts of the program, structural operations), and `lin[node]`: what
+    carrying the node's linearisation costs (the unsmoothed value and its tangents, for the
+    affine correlations and the delta rule downstream; `linearisation`), and
+    `correlated[node, mode]`: what a correlation mode adds to the Gaussian rule of a binary
+    node (the table is traced with the zero mode, under which the rules skip the covariance).
 
     !!! Example
         ```python
@@ -86,18 +107,32 @@ class NodeCosts:
     table: np.ndarray
     base: float
     nodes: tuple
+    lin: np.ndarray | None = None
+    correlated: np.ndarray | None = None
 
     def _effective(self, genome: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each node's family and price in a `(..., num_nodes, 3)` genome: a `delta` or `none`
         node whose output variance no later node reads (`variance_read`) computes what `none`
-        does once XLA drops the dead variance, so it is priced and counted as `none`."""
+        does once XLA drops the dead variance, so it is priced and counted as `none`; a binary
+        node whose rule reads a nonzero correlation (`_reads_rho`) pays its `correlated`
+        surcharge."""
         family = genome[..., 0]
-        price = self.table[np.arange(genome.shape[-2]), family, genome[..., 2]]
+        index = np.arange(genome.shape[-2])
+        price = self.table[index, family, genome[..., 2]]
         if not self.nodes:
             return family, price
         none = FAMILIES.index("none")
-        cheap = ~self.variance_read(genome) & np.isin(self._applied(family), _AT_MEANS)
+        read = self.variance_read(genome)
+        if self.correlated is not None:
+            price = price + np.where(self._reads_rho(genome, read), self.correlated[index, genome[..., 1]], 0.0)
+        cheap = ~read & np.isin(self._applied(family), _AT_MEANS)
         return np.where(cheap, none, family), np.where(cheap, self.table[:, none, 0], price)
+
+    def _reads_rho(self, genome: np.ndarray, variance_read: np.ndarray) -> np.ndarray:
+        """Whether each node's rule computes its operands' correlation: a binary node under a
+        rule that reads it, where its output variance is read or its mean needs it."""
+        rule_reads = np.isin(self._applied(genome[..., 0]), _READS_RHO) & (genome[..., 1] != _ZERO)
+        return self._binary & rule_reads & (variance_read | self._mean_reads(genome))
 
     def _applied(self, family: np.ndarray) -> np.ndarray:
         """The family each node runs: its gene's, or the fallback (Gaussian) where that one does
@@ -116,9 +151,10 @@ class NodeCosts:
 
     def variance_read(self, genome: Any) -> np.ndarray:
         """Whether each node's output variance is read by a later node, `(..., num_nodes)`: by
-        a node whose family's mean reads it (every family but `delta` and `none`), or by a
-        `delta` or `none` node whose own variance is read (a flat node, such as a comparison,
-        passes no variance on when linearised). The program's outputs keep only their means.
+        a node whose mean reads it (`_mean_reads`: not `delta` or `none`, which evaluate at the
+        means, nor a linear operation, nor a product without correlation), or by a node that
+        passes it on to its own variance, which is read (a comparison passes none on when
+        linearised). The program's outputs keep only their means.
 
         !!! Example
             ```python
@@ -128,8 +164,11 @@ class NodeCosts:
         """
         genome = np.asarray(genome)
         family = self._applied(genome[..., 0])
-        reads_mean = ~np.isin(family, _AT_MEANS)
-        passes = ~reads_mean & ~self._flat
+        reads_mean = self._mean_reads(genome)
+        # What does not read the input variances for its mean passes them on to its own
+        # variance, but for a comparison linearised (delta gives it no variance; at a flat
+        # floor, its variance (0 * sigma)^2 still reads sigma).
+        passes = ~reads_mean & ~(self._boolean & (family == FAMILIES.index("delta")))
         read = np.zeros(family.shape, bool)
         for node in reversed(self.nodes):  # a node's consumers come after it
             for j in self._consumers[node.index]:
@@ -151,6 +190,75 @@ class NodeCosts:
     def _consumers(self) -> dict[int, list[int]]:
         """The nodes each node feeds (the inverse of `NodeInfo.inputs`)."""
         return node_consumers(self.nodes)
+
+    def linearisation(self, genome: Any) -> np.ndarray:
+        """Priced operations of the linearisation each genome's program carries, `(...,)`.
+
+        One affine correlation or delta node makes the program carry every node's unsmoothed
+        value and tangents (`jax.jvp`), but XLA drops them where nothing reads them: a node's
+        tangents are paid where a later node reads them (a binary node whose correlation is
+        affine, or a delta one, with its variance read) or computes its own from them (through
+        a node that is not flat), its unsmoothed value where a later node's tangents need it.
+        The family table is traced without linearisation, so it prices none of this.
+
+        !!! Example
+            ```python
+            costs = smoothjax.node_costs(lambda x: jnp.sin(x) * x, x, sigma=0.5)
+            costs.linearisation(uniform_genome(2, "gaussian", correlation="affine"))
+            ```
+        """
+        genome = np.asarray(genome)
+        if self.lin is None or not self.nodes:
+            return np.zeros(genome.shape[:-2])
+        tangents, values = self.linearised(genome)
+        none = FAMILIES.index("none")
+        return (np.where(tangents, self.lin, 0.0) + np.where(values & ~tangents, self.table[:, none, 0], 0.0)).sum(axis=-1)
+
+    def linearised(self, genome: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Which nodes' tangents and which nodes' unsmoothed values are live in each genome's
+        program, two `(..., num_nodes)` boolean arrays (see `linearisation`)."""
+        genome = np.asarray(genome)
+        family = self._applied(genome[..., 0])
+        variance_read = self.variance_read(genome)
+        affine = self._reads_rho(genome, variance_read) & (genome[..., 1] == _AFFINE)
+        delta = self._binary & (family == FAMILIES.index("delta")) & variance_read
+        reads = affine | delta
+        tangents = np.zeros(family.shape, bool)
+        primals = np.zeros(family.shape, bool)
+        for node in reversed(self.nodes):  # a node's consumers come after it
+            i = node.index
+            for k in self._consumers[i]:  # a flat node's tangents are zeros, made of nothing
+                passes = tangents[..., k] & ~self._flat[k]
+                tangents[..., i] |= reads[..., k] | passes
+                primals[..., i] |= passes | primals[..., k]
+        return tangents & ~self._flat, primals
+
+    @functools.cached_property
+    def _binary(self) -> np.ndarray:
+        return np.array([node.random_operands >= 2 for node in self.nodes], bool)
+
+    def _mean_reads(self, genome: np.ndarray) -> np.ndarray:
+        """Whether each node's mean reads its inputs' variances (and, on a binary node under a
+        family in `_READS_RHO`, their correlation), `(..., num_nodes)`: the Gaussian mean of a
+        product reads them only through a nonzero correlation."""
+        family = self._applied(genome[..., 0])
+        reads = self._family_mean_reads[np.arange(family.shape[-1]), family]
+        product = self._is_mul & np.isin(family, _GAUSSIAN_PRODUCT)
+        return reads & ~(product & (genome[..., 1] == _ZERO))
+
+    @functools.cached_property
+    def _family_mean_reads(self) -> np.ndarray:
+        """`[node, family]`: whether the family's mean at the node reads the inputs' moments."""
+        return np.array([[f not in _AT_MEANS and node.primitive not in _EXACT_MEAN.get(f, ())
+                          for f in range(len(FAMILIES))] for node in self.nodes], bool)
+
+    @functools.cached_property
+    def _boolean(self) -> np.ndarray:
+        return np.array([node.dtype == "bool" for node in self.nodes], bool)
+
+    @functools.cached_property
+    def _is_mul(self) -> np.ndarray:
+        return np.array([node.primitive == "mul" for node in self.nodes], bool)
 
     def mc_boundaries(self, genome: Any) -> np.ndarray:
         """Where each genome's Monte Carlo nodes meet the rest of the program: `(..., 2)` of
@@ -207,13 +315,13 @@ def node_costs(
     n = len(node_list)
     table = np.zeros((n, len(FAMILIES), len(SAMPLE_COUNTS)))
     base_values = []
+    sizes = np.array([max(int(np.prod(nd.shape)), 1) for nd in node_list], float)
     counted = {"mc": range(len(SAMPLE_COUNTS)), "quadrature": (0, 2, 3)}
     for f, family in enumerate(FAMILIES):
         for c in counted.get(family, (SAMPLE_COUNTS.index(8),)):
             policy = Policy.uniform(family, n=SAMPLE_COUNTS[c])
             costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy)
             base_values.append(costs.pop(None, 0.0))
-            sizes = np.array([max(int(np.prod(nd.shape)), 1) for nd in node_list], float)
             column = np.array([costs.get(i, 0.0) for i in range(n)]) / sizes
             if family in counted:
                 table[:, f, c] = column
@@ -229,8 +337,21 @@ def node_costs(
         for f, family in enumerate(FAMILIES):
             if family not in node.families:
                 table[node.index, f, :] = table[node.index, g, :]
+    # The Gaussian rule under the other correlation modes (a nonzero constant), and every
+    # node's linearisation, read by an affine correlation everywhere.
+    correlated = np.zeros((n, len(CORRELATIONS)))
+    lin = np.zeros(n)
+    for mode in ("constant", "affine") if n else ():
+        gene = (g, CORRELATION_INDEX[mode], SAMPLE_COUNTS.index(8))
+        policy = Policy.from_genome(node_list, np.tile(np.asarray(gene, np.int32), (n, 1)),
+                                    rho=np.full(n, 0.5, np.float32))
+        costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy)
+        rule = np.array([costs.get(i, 0.0) for i in range(n)]) / sizes
+        correlated[:, CORRELATION_INDEX[mode]] = np.maximum(rule - table[:, g, SAMPLE_COUNTS.index(8)], 0.0)
+        if mode == "affine":
+            lin = np.array([costs.get(("lin", i), 0.0) for i in range(n)]) / sizes
     size0 = max(int(np.prod(node_list[0].shape)), 1) if node_list else 1
-    return NodeCosts(table, float(np.median(base_values)) / size0, tuple(node_list))
+    return NodeCosts(table, float(np.median(base_values)) / size0, tuple(node_list), lin, correlated)
 
 
 def _traced_costs(fun, args, kwargs, sigma, argnums, policy) -> dict:

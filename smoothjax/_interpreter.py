@@ -387,6 +387,14 @@ class Interpreter:
             result[k] = (out_primals[k], t)
         return result
 
+    def _node_lin(self, eqn: Any, invals: list, index: int | None) -> list:
+        """A node's linearisation, scoped apart from its rule when pricing (`node_costs`):
+        it is paid only where some node reads the tangents, whatever the node's family."""
+        if self.scope_nodes and index is not None:
+            with jax.named_scope(f"sjlin_{index}"):
+                return self.propagate_lin(eqn, invals)
+        return self.propagate_lin(eqn, invals)
+
     def primal_of(self, value: Any) -> Any:
         if not is_random(value):
             return value
@@ -412,7 +420,7 @@ class Interpreter:
             # dependent; no correlation mode would get its variance right otherwise).
             outs[0].cache["floor_of"] = invals[0]
         if self.track_lin:
-            for out, lin in zip(outs, self.propagate_lin(eqn, invals)):
+            for out, lin in zip(outs, self._node_lin(eqn, invals, node.index)):
                 out._lin = lin
         self._note_producers(eqn, invals, outs, node.index)
         return outs

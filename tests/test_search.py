@@ -311,9 +311,11 @@ def test_mc_boundaries_count_draws_and_reductions(genes, fresh, reduce):
 @pytest.mark.parametrize("genes, read", [
     # exp, sin and cos of exp, mul: the program's output (mul) keeps only its mean
     (["delta"] * 4, [False] * 4),  # linearised, the variances are never read: priced as none
-    (["gaussian"] * 4, [True, True, True, False]),
+    # the Gaussian mean of a product without correlation is the product of the means
+    (["gaussian"] * 4, [True, False, False, False]),
     (["delta", "gaussian", "delta", "delta"], [True, False, False, False]),  # sin reads exp's
-    (["none", "delta", "delta", "gaussian"], [True, True, True, False]),  # through sin and cos
+    (["none", "delta", "delta", "quadrature"], [True, True, True, False]),  # through sin and cos
+    (["none", "delta", "delta", "gaussian"], [False] * 4),
 ])
 def test_variance_liveness(genes, read):
     costs = _fan_costs()
@@ -339,6 +341,86 @@ def test_a_flat_node_stops_the_variance():
     assert [n.flat for n in costs.nodes] == [False, True]
     assert costs.variance_read(_genome(("delta", 0), ("delta", 0))).tolist() == [False, False]
     assert costs.variance_read(_genome(("delta", 0), ("gaussian", 0))).tolist() == [True, False]
+
+
+def _seven_nodes(x):
+    """exp (0), sin (1), cos (2), mul (3) of sin and cos, floor (4, flat), mul (5) of the floor
+    and exp, add (6): binary nodes, a flat one and fan-out."""
+    import jax.numpy as jnp
+
+    e = jnp.exp(x)
+    p = jnp.sin(e) * jnp.cos(x)
+    return jnp.floor(p) * e + p
+
+
+def _live_linearisations(costs, genome):
+    """The reference: the nodes whose linearisation scope keeps priced operations once dead
+    code is eliminated from the static program's jaxpr (as XLA eliminates it)."""
+    import jax
+    from jax._src.interpreters import partial_eval as pe  # dce_jaxpr: no public equivalent
+
+    from smoothjax import _api, _cost
+
+    x = np.linspace(-1.0, 1.0, 8, dtype=np.float32)
+    policy = smoothjax.Policy.from_genome(list(costs.nodes), genome,
+                                          rho=np.full(len(costs.nodes), 0.5, np.float32))
+    prep = _api._Prepared(_seven_nodes, 0.5, 0, (x,), {})
+
+    def run(*leaves):
+        outs, _, _ = _api._run(prep, leaves, policy, None, record=True, scope_nodes=True)
+        return [o.mean for o in outs]
+
+    jaxpr = jax.make_jaxpr(run)(*prep.flat).jaxpr
+    live, _ = pe.dce_jaxpr(jaxpr, [True] * len(jaxpr.outvars))
+    priced = {}
+    _cost.attribute(live, None, priced)
+    return sorted(k[1] for k, v in priced.items() if isinstance(k, tuple) and v > 0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_linearisation_liveness_matches_dead_code_elimination(seed):
+    """Which nodes' unsmoothed values and tangents a program pays for (an affine correlation or
+    a delta node reading them, through the variances the rules read) is what dead-code
+    elimination keeps, on random genes of every family, correlation mode and count."""
+    costs = smoothjax.node_costs(_seven_nodes, np.ones(8, np.float32), sigma=0.5)
+    assert [(n.primitive, n.inputs) for n in costs.nodes] == [
+        ("exp", ()), ("sin", (0,)), ("cos", ()), ("mul", (1, 2)), ("floor", (3,)), ("mul", (0, 4)),
+        ("add", (3, 5))]
+    rng = np.random.default_rng(seed)
+    limits = (len(smoothjax.FAMILIES), len(smoothjax.CORRELATIONS), len(smoothjax.SAMPLE_COUNTS))
+    live_counts = []
+    for _ in range(12):
+        genome = np.stack([rng.integers(k, size=7) for k in limits], axis=-1).astype(np.int32)
+        tangents, values = costs.linearised(genome)
+        assert np.flatnonzero(tangents | values).tolist() == _live_linearisations(costs, genome), genome
+        live_counts.append(int((tangents | values).sum()))
+    assert max(live_counts) > 0  # the draws exercise live linearisations
+
+
+def test_linearisation_and_correlation_are_priced():
+    """sin(x) * x: an affine correlation on the product makes the program carry sin's
+    tangents; a linearised program reads none (its output keeps only its mean); a nonzero
+    correlation costs the product its covariance; the cost model takes the linearisation's
+    slope from timings that charge it."""
+    import jax.numpy as jnp
+
+    from smoothjax.search import CostModel
+
+    costs = smoothjax.node_costs(lambda x: jnp.sin(x) * x, np.ones(8, np.float32), sigma=0.5)
+    zero, affine = uniform_genome(2, "gaussian"), uniform_genome(2, "gaussian", correlation="affine")
+    constant = uniform_genome(2, "gaussian", correlation="constant")
+    assert costs.linearisation(zero) == 0 and costs.linearisation(uniform_genome(2, "delta")) == 0
+    assert costs.linearisation(affine) == pytest.approx(costs.lin[0]) and costs.lin[0] > 0
+    assert costs.correlated[0].tolist() == [0, 0, 0] and costs.correlated[1, 1] > 0
+    assert costs.of(zero) < costs.of(constant) < costs.of(affine)
+
+    def seconds(genome):
+        return float(1e-3 + 2e-5 * costs.by_family(genome).sum() + 7e-5 * costs.linearisation(genome))
+
+    genomes = [uniform_genome(2, f, correlation=c) for f in ("gaussian", "box", "none", "delta")
+               for c in ("zero", "affine")]
+    model = CostModel.fit(costs, 1e-3, genomes, [seconds(g) for g in genomes])
+    assert model.lin_slope == pytest.approx(7e-5, rel=1e-6)
 
 
 def test_cost_model_fits_mc_boundaries():
