@@ -212,7 +212,8 @@ def _regressors(costs: NodeCosts, genomes: Any) -> np.ndarray:
 
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
     """Non-negative least squares of seconds on [1, every regressor some calibration genome
-    has] (columns scaled to their largest value, so that the solver weighs them alike);
+    has], in relative residuals (columns scaled to their largest value, so that the solver
+    weighs them alike);
     families and a linearisation without operations in any calibration genome get
     `fallback_slope` (priced operations like any others), absent boundaries 0. Returns
     (intercept, family slopes, boundary slopes, linearisation slope), or (0, None, None, 0)
@@ -224,7 +225,11 @@ def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
         return 0.0, None, None, 0.0
     design = np.column_stack([np.ones(len(genomes))] + [x[:, f] for f in active])
     scale = design.max(axis=0)
-    coef = scipy.optimize.nnls(design / scale, np.asarray(seconds, float))[0] / scale
+    # Relative residuals: the calibration spans no AA's time to a hundred times it, and what
+    # the search needs is the order of the quick programs as much as of the slow ones.
+    seconds = np.asarray(seconds, float)
+    weight = 1.0 / seconds
+    coef = scipy.optimize.nnls(design / scale * weight[:, None], seconds * weight)[0] / scale
     slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(x.shape[1] - families - 1),
                              [fallback_slope]])
     slopes[active] = coef[1:]
