@@ -172,6 +172,13 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         searched = cal | mixed | bred
         model = CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]))
         on_validation["this code's CostModel, calibrated as the search is"] = model.seconds(genomes[val])
+        # Its regressors on the same calibration, in absolute and in relative residuals (the
+        # model weighs them relatively since commit 43f9de1).
+        every = np.hstack([costs.by_family(genomes), costs.mc_boundaries(genomes),
+                           costs.linearisation(genomes)[:, None]])
+        for weighing in ("absolute", "relative"):
+            on_validation[f"  its regressors, same calibration, {weighing} residuals"] = _nonnegative_fit(
+                every, seconds, searched, relative=weighing == "relative")[val]
         # The frontier's timed programs, which the search picked for their predicted speed.
         other = ~(searched | val)
         if other.any():

@@ -1,6 +1,7 @@
 """Two benchmark runs side by side, over the scenes both have: geometric means of the shown
 variant's error ratio to MSAA (and of the best ratio on the frontier), of the time MSAA needs for
-our error over our time, the count of scenes at half of MSAA's error or better, and the total
+our error over our time, the count of scenes at half of MSAA's error or better, the cost
+model's rank correlation with measured times (mean, and scenes at 0.9 or more), and the total
 search time (with and without the cost model's validation) and scene time.
 
     python -m benchmarks.compare_runs OLD/scenes NEW/scenes
@@ -26,11 +27,15 @@ def _summary(records: list[dict]) -> dict[str, float]:
     def geo(key: str) -> float:
         return math.exp(sum(math.log(r["comparison"][key]) for r in records) / len(records))
 
+    spearman = [r["search"]["cost_model"]["spearman"] for r in records if r["search"].get("cost_model")]
+
     return {
         "ours/MSAA": geo("ours_over_msaa_error"),
         "best ours/MSAA": geo("best_ours_over_msaa_error"),
         "MSAA time/ours": geo("msaa_time_over_ours"),
         "half of MSAA's error": sum(r["comparison"]["ours_over_msaa_error"] <= 0.5 for r in records),
+        "Spearman (mean)": sum(spearman) / len(spearman) if spearman else float("nan"),
+        "Spearman >= 0.9": sum(x >= 0.9 for x in spearman),
         "search s (total)": sum(_search_seconds(r) for r in records),
         "without validation": sum(_search_seconds(r, validation=False) for r in records),
         "scene s (total)": sum(r["seconds"] for r in records),

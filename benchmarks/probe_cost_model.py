@@ -8,7 +8,8 @@ Spearman correlation with the measured times, on the validation individuals, of
 - the report's figure (the search's model);
 - this code's `CostModel` calibrated as the search calibrates it (the presets, the random
   mixed programs of `prepare` and the search's own individuals it refitted with, from its
-  checkpoint), what the search's validation would report with this code;
+  checkpoint), what the search's validation would report with this code, and its regressors
+  fitted to the same calibration in absolute and in relative residuals;
 - the priced operations alone (no fit), from the per-node table and, with `--trace`, from each
   program's own jaxpr before and after dead-code elimination (about a second per program);
 - least-squares fits with non-negative slopes, per family (the search's regressors) and with

@@ -260,21 +260,22 @@ def test_host_devices_must_be_auto_or_a_count():
 
 def test_compare_runs_sums_search_with_and_without_validation(tmp_path, capsys):
     """`compare_runs` over the scenes both folders have; a record made before the search kept
-    its phases counts its validation as search."""
+    its phases counts its validation as search; the cost model's Spearman is averaged."""
     from benchmarks import compare_runs
 
-    def record(phases, seconds):
-        search = {"prepare_s": 10.0, "ours_s": 50.0} | ({"phases_s": phases} if phases else {})
+    def record(phases, seconds, spearman=0.8):
+        search = {"prepare_s": 10.0, "ours_s": 50.0, "cost_model": {"spearman": spearman}}
+        search |= {"phases_s": phases} if phases else {}
         return {"comparison": {"ours_over_msaa_error": 0.4, "best_ours_over_msaa_error": 0.3,
                                "msaa_time_over_ours": 4.0}, "search": search, "seconds": seconds}
 
     old, new = tmp_path / "old", tmp_path / "new"
-    for folder, phases in ((old, None), (new, {"validation": 20.0})):
+    for folder, phases, spearman in ((old, None, 0.8), (new, {"validation": 20.0}, 0.95)):
         folder.mkdir()
-        (folder / "a.json").write_text(json.dumps(record(phases, 100.0)))
+        (folder / "a.json").write_text(json.dumps(record(phases, 100.0, spearman)))
     (new / "b.json").write_text(json.dumps(record({"validation": 5.0}, 7.0)))  # in new only
     assert compare_runs.main([str(old), str(new)]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "1 scenes in both: a"
-    assert lines[3].endswith("| 0.40 | 0.30 | 4.00 | 1 | 60.00 | 60.00 | 100 |")
-    assert lines[4].endswith("| 0.40 | 0.30 | 4.00 | 1 | 60.00 | 40.00 | 100 |")
+    assert lines[3].endswith("| 0.40 | 0.30 | 4.00 | 1 | 0.80 | 0 | 60.00 | 60.00 | 100 |")
+    assert lines[4].endswith("| 0.40 | 0.30 | 4.00 | 1 | 0.95 | 1 | 60.00 | 40.00 | 100 |")

@@ -252,8 +252,9 @@ class CostModel:
     few mixed programs (`prepare(mixed_calibration=...)`). So does the linearisation
     (`NodeCosts.linearisation`): one affine correlation makes a program carry the unsmoothed
     value and tangents of every node upstream of it, which no uniform preset but delta's pays
-    for, and delta's only where its variances are read (on zigzag, two of 25 nodes switched
-    from gaussian to none in an affine-correlated program doubled its time).
+    for, and delta's only where its variances are read (on zigzag, 23 gaussian nodes, most of
+    them with affine correlations, and 2 none nodes ran at 4.9x no AA, all-gaussian without
+    correlation at 2.0x).
 
     - `costs`: the per-node, per-family operation table.
     - `intercept`, `slope`: the line through all calibration points (seconds against priced
