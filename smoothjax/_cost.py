@@ -5,7 +5,11 @@ under that scope (and inside the sub-jaxprs they call) attributes the program's 
 nodes. Each equation is weighted by its number of output elements relative to the node's output
 (so Monte Carlo with n samples and quadrature with k points cost what they cost) and by a rough
 per-primitive price on this CPU (`cpu-performance.md`: jnp.sin is a scalar libm call, exp and
-log are vectorised, ...). The search's cost model is this table, calibrated on real timings.
+log are vectorised, ...). Two more traces price what the table's uniform, uncorrelated
+programs leave out: a binary node's covariance under a nonzero correlation, and each node's
+linearisation (its unsmoothed value and tangents, scoped apart), which a program pays for where
+an affine correlation or a delta node reads it. The search's cost model is this table,
+calibrated on real timings.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ PRICES: dict[str, float] = {
     "integer_pow": 2.0,
 }
 # The families that evaluate the primitive at the input means, reading the input variances only
-# for their own output's variance; every other family's mean reads them.
+# for their own output's variance (what the others' means read: `NodeCosts._mean_reads`).
 _AT_MEANS = (FAMILIES.index("delta"), FAMILIES.index("none"))
 _FREE = {"broadcast_in_dim", "reshape", "squeeze", "convert_element_type", "jit", "pjit",
          "copy", "copy_p", "expand_dims", "iota"}
