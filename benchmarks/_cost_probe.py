@@ -16,7 +16,7 @@ from smoothjax import FAMILIES, _cost
 from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
-from smoothjax.search._cost_model import source_fingerprint
+from smoothjax.search._cost_model import _regressors, source_fingerprint
 from smoothjax.search._genetic import Operators, initial_guesses, mixed_genomes
 from smoothjax.search._search import MIXED_CALIBRATION_SEED
 
@@ -174,8 +174,7 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         on_validation["this code's CostModel, calibrated as the search is"] = model.seconds(genomes[val])
         # Its regressors on the same calibration, in absolute and in relative residuals (the
         # model weighs them relatively since commit 43f9de1).
-        every = np.hstack([costs.by_family(genomes), costs.mc_boundaries(genomes),
-                           costs.linearisation(genomes)[:, None]])
+        every = _regressors(costs, genomes)
         for weighing in ("absolute", "relative"):
             on_validation[f"  its regressors, same calibration, {weighing} residuals"] = _nonnegative_fit(
                 every, seconds, searched, relative=weighing == "relative")[val]
@@ -193,9 +192,7 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     regressors = {"per family": costs.by_family(genomes),
                   "per family + mc boundaries": np.hstack([costs.by_family(genomes),
                                                            costs.mc_boundaries(genomes)]),
-                  "per family + mc boundaries + linearisation": np.hstack([
-                      costs.by_family(genomes), costs.mc_boundaries(genomes),
-                      costs.linearisation(genomes)[:, None]])}
+                  "per family + mc boundaries + linearisation": _regressors(costs, genomes)}
     for label, x in regressors.items():
         on_validation[f"{label}, fitted to the presets"] = _nonnegative_fit(x, seconds, cal)[val]
         on_validation[f"{label}, relative, fitted to the presets"] = _nonnegative_fit(

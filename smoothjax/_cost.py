@@ -163,7 +163,7 @@ class NodeCosts:
         !!! Example
             ```python
             costs = smoothjax.node_costs(lambda x: jnp.sin(x) > 0, x, sigma=0.5)
-            costs.variance_read(uniform_genome(2, "delta"))  # [False, False]: gt is flat
+            costs.variance_read(uniform_genome(2, "delta"))  # [False, False]: gt is a comparison
             ```
         """
         genome = np.asarray(genome)

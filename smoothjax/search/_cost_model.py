@@ -213,9 +213,8 @@ def _regressors(costs: NodeCosts, genomes: Any) -> np.ndarray:
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
     """Non-negative least squares of seconds on [1, every regressor some calibration genome
     has], in relative residuals (columns scaled to their largest value, so that the solver
-    weighs them alike);
-    families and a linearisation without operations in any calibration genome get
-    `fallback_slope` (priced operations like any others), absent boundaries 0. Returns
+    weighs them alike); families and a linearisation without operations in any calibration
+    genome get `fallback_slope` (priced operations like any others), absent boundaries 0. Returns
     (intercept, family slopes, boundary slopes, linearisation slope), or (0, None, None, 0)
     with fewer calibration points than unknowns."""
     x = _regressors(costs, np.stack(genomes))
