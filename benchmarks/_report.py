@@ -148,8 +148,11 @@ def _phases(r: dict[str, Any]) -> str:
     stride = r["search"].get("block_stride", 1)
     where = f" on one block of rows in {stride}" if stride > 1 else ""
     bred = f", timing {p['calibration']:.0f} s of its individuals for the cost model" if "calibration" in p else ""
+    timer = r["search"].get("timer_s")
+    spent = (f"; of all its real timings' {timer['warmup'] + timer['runs']:.0f} s, "
+             f"{timer['warmup']:.0f} s were warm-up calls (compilation)") if timer else ""
     return (f"; genetic search {p['genetic']:.0f} s{bred}, cost-model validation {p['validation']:.0f} s, "
-            f"frontier timing {p['retime']:.0f} s, {p['timed']} programs timed{where}")
+            f"frontier timing {p['retime']:.0f} s, {p['timed']} programs timed{where}{spent}")
 
 
 def _summary(records: list[dict[str, Any]]) -> list[str]:

@@ -327,6 +327,8 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
         },
         "search": {
             "prepare_s": setup.prepare_s, "ours_s": searches["ours"][1], "block_stride": stride,
+            # of all the searches' real timings (preparation's, ours', Dorn-only's)
+            "timer_s": {"warmup": setup.timer.warmup_s, "runs": setup.timer.runs_s},
             "dorn_s": searches["dorn"][1], "resumed": resumed, "evaluations": result.evaluations,
             "individuals": int(len(result.errors)), "shares": result.shares,
             "phases_s": result.phases_s,

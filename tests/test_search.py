@@ -266,6 +266,9 @@ def test_cost_model_fits_one_slope_per_family():
             ops = table[np.arange(3), fam, count]
             return 0.01 + sum(slopes.get(int(f), 1e-3) * o for f, o in zip(fam, ops))
 
+        def seconds_many(self, genomes):
+            return [self.seconds(g) for g in genomes]
+
     def genome(families, counts):
         return np.array([[f, 0, c] for f, c in zip(families, counts)], np.int32)
 
@@ -527,10 +530,12 @@ def test_a_resumed_search_takes_its_bred_timings_from_the_checkpoint(setup, refe
         run(setup, search_job.CONFIG, checkpoint=checkpoint, progress=False, retime=False, stop_after=4)
 
     class NoTiming:
-        measured = 0
+        measured, warmup_s, runs_s = 0, 0.0, 0.0
 
         def seconds(self, genome):
             raise AssertionError("a resumed search timed a program")
+
+        seconds_many = seconds
 
     resumed = run(dataclasses.replace(setup, timer=NoTiming()), search_job.CONFIG,
                   checkpoint=checkpoint, progress=False, retime=False)
@@ -566,7 +571,8 @@ def test_timer_records_a_program_relative_to_the_plain_one(setup, monkeypatch):
     def fake(call, *, runs, baseline=None, **kw):
         seen.append(baseline)
         return types.SimpleNamespace(median_s=0.25 if baseline is None else 9.0,
-                                     ratio=None if baseline is None else 3.0)
+                                     ratio=None if baseline is None else 3.0,
+                                     first_call_s=0.0, runs=(9.0,), baseline_runs=(3.0,))
 
     monkeypatch.setattr(timing, "time_render", fake)
     timer = StaticTimer(search_job.shader, 0.3, 0, search_job.TIME, setup.nodes)
@@ -574,3 +580,47 @@ def test_timer_records_a_program_relative_to_the_plain_one(setup, monkeypatch):
     assert [timer.seconds(g) for g in genomes] == [0.75, 0.75]
     assert timer.plain_seconds() == 0.25 and timer.measured == 3
     assert seen[0] is None and seen[1] is not None and seen[2] is seen[1]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_seconds_many_compiles_in_threads_then_times_one_at_a_time(setup, monkeypatch, threads):
+    """`seconds_many` times each distinct untimed program once: with threads, their warm-up
+    calls (the compilations) run in a pool first and the timing reuses those calls (no second
+    warm-up); a cached program is not timed again; the result is in the order asked."""
+    import threading
+
+    import jax
+
+    import smoothjax.render._timing as timing
+    from smoothjax.search._cost_model import StaticTimer
+
+    made, warmups, timed = [], [], []
+
+    def frame(program):
+        compiled = jax.jit(program)
+
+        def call():
+            made.append((call, threading.get_ident()))
+            return compiled(*search_job.TIME)
+        return call
+
+    def fake(call, *, runs, baseline=None, warmup=1, **kw):
+        if baseline is None:
+            return types.SimpleNamespace(median_s=0.5)
+        timed.append(call)
+        warmups.append(warmup)
+        call()
+        return types.SimpleNamespace(ratio=float(len(timed)), first_call_s=0.0, runs=(1.0,),
+                                     baseline_runs=(1.0,))
+
+    monkeypatch.setattr(timing, "time_render", fake)
+    timer = StaticTimer(search_job.shader, 0.3, 0, search_job.TIME, setup.nodes, frame=frame)
+    genomes = [uniform_genome(len(setup.nodes), f) for f in ("gaussian", "box", "tent", "none")]
+    first = timer.seconds(genomes[3])
+    got = timer.seconds_many([genomes[0], genomes[1], genomes[0], genomes[2], genomes[3]], threads=threads)
+    # the fake's ratios count the timings (1 for the first), times the plain program's 0.5 s
+    assert first == 0.5 and got == [1.0, 1.5, 1.0, 2.0, 0.5] and timer.measured == 5  # and plain
+    assert got[:2] == [timer.seconds(g) for g in genomes[:2]] and timer.measured == 5
+    assert warmups == [1] + [0 if threads > 1 else 1] * 3
+    warmed = {id(c) for c, ident in made if ident != threading.get_ident()}
+    assert (threads > 1) == all(id(c) in warmed for c in timed[1:])

@@ -101,7 +101,8 @@ def time_render(call: Callable[[], Any], *, label: str = "render", runs: int = 5
     - `call`: a zero-argument function that renders one frame and returns jax arrays (for
       example `lambda: render_planar(scene.fn, 480, 320)`); it should be jitted inside.
     - `label`: a name for the figure.
-    - `runs`: timed runs (at least 5); `warmup`: untimed calls first (the first compiles).
+    - `runs`: timed runs (at least 5); `warmup`: untimed calls first (the first compiles; 0
+      only for a `call` already made, whose compilation is done: its `first_call_s` is then 0).
     - `baseline`: the no-antialiasing render of the same scene, timed alternately with `call`.
     - `min_seconds`, `max_runs`: more runs for a quick render: timing goes on past `runs` until
       the timed runs of `call` add up to `min_seconds` (or `max_runs` are done).
@@ -117,13 +118,13 @@ def time_render(call: Callable[[], Any], *, label: str = "render", runs: int = 5
     """
     if runs < 5:
         raise ValueError(f"runs must be at least 5 (D13), got {runs}")
-    if warmup < 1:
-        raise ValueError("at least one warm-up call is needed (it compiles)")
-    first, _ = _once(call)
+    if warmup < 0:
+        raise ValueError(f"warmup must be non-negative, got {warmup}")
+    first = _once(call)[0] if warmup else 0.0
     for _ in range(warmup - 1):
         _once(call)
     if baseline is not None:
-        for _ in range(warmup):
+        for _ in range(max(warmup, 1)):
             _once(baseline)
     times, cpus, base = [], [], []
     while len(times) < runs or (sum(times) < min_seconds and len(times) < max_runs):

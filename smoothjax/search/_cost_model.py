@@ -10,6 +10,7 @@ timings is what `validate` reports. Every point of a final frontier is timed for
 from __future__ import annotations
 
 import collections
+import concurrent.futures
 import dataclasses
 import functools
 import hashlib
@@ -17,6 +18,8 @@ import json
 import os
 import pathlib
 from typing import Any, Callable, Sequence
+
+import time
 
 import jax
 import numpy as np
@@ -33,6 +36,13 @@ KEPT_PROGRAMS = 64
 #: A quick program is timed for more than the 5 runs, until its runs add up to this (at most
 #: 40 runs): its ratio to no AA spreads less (`benchmarks/probe_timing_noise.py`).
 MIN_TIMED_SECONDS = 0.1
+
+#: Programs compiled at once by `StaticTimer.seconds_many` (XLA compiles outside the GIL, but
+#: tracing holds it). A small gain on this 2-core CPU: 4 of bricks_ripples' random mixed
+#: programs made their first calls in 39.9 s one at a time and 36.6 s two at a time
+#: (`python -m benchmarks.probe_compile_threads bricks_ripples 12 4`); the search's own
+#: individuals, whose tracing is most of their first call, gain about nothing.
+COMPILE_THREADS = min(4, os.cpu_count() or 1)
 
 
 def spearman(a: Sequence[float], b: Sequence[float]) -> float:
@@ -135,8 +145,13 @@ class StaticTimer:
         self.context = (f"{_api.fingerprint(self.nodes)}|{dev.platform}:{dev.device_kind}|"
                         f"{jax.__version__}|{source or _source_fingerprint()}|{_code_flags()}")
         self.measured = 0
+        # Wall seconds spent measuring: the warm-up calls (each compiles its program) and the
+        # timed runs (the program's and the baseline's), for a search's account of its time.
+        self.warmup_s = 0.0
+        self.runs_s = 0.0
         self._programs: collections.OrderedDict[str, Callable] = collections.OrderedDict()
         self._plain_call: Callable[[], Any] | None = None
+        self._warmed: dict[str, Callable[[], Any]] = {}  # compiled by `seconds_many`, not yet timed
 
     def _jitted(self, program: Callable) -> Callable[[], Any]:
         compiled = jax.jit(program)
@@ -155,7 +170,43 @@ class StaticTimer:
         return self._timed(None, self.fun)
 
     def seconds(self, genome: np.ndarray) -> float:
+        """The static program of `genome` on the timing input (cached; timed if not)."""
         return self._timed(genome, self.program(genome))
+
+    def seconds_many(self, genomes: Sequence[np.ndarray], threads: int = COMPILE_THREADS) -> list[float]:
+        """`seconds` of every genome. The programs not timed yet are compiled `threads` at a
+        time (each one's warm-up call, in a thread pool) and then timed one after another, so
+        that no timing overlaps a compilation.
+
+        !!! Example
+            ```python
+            timer.seconds_many([uniform_genome(len(nodes), f) for f in ("gaussian", "box")])
+            ```
+        """
+        todo: dict[str, np.ndarray] = {}
+        for g in genomes:
+            key = self._key(g)
+            if key not in self.cache:
+                todo.setdefault(key, np.asarray(g, np.int32))
+        batch = max(1, threads) * 2  # well under KEPT_PROGRAMS, so none is evicted before it is timed
+        pending = list(todo.values())
+        for start in range(0, len(pending), batch):
+            chunk = pending[start:start + batch]
+            if threads > 1 and len(chunk) > 1:
+                self._warm(chunk, threads)
+            for g in chunk:
+                self.seconds(g)
+        return [self.seconds(g) for g in genomes]
+
+    def _warm(self, genomes: Sequence[np.ndarray], threads: int) -> None:
+        """Compile `genomes`' programs in threads: their first calls, kept for `_timed`."""
+        self.plain_seconds()  # timed before any compilation runs beside it
+        calls = {self._key(g): self.frame(self.program(g)) for g in genomes}
+        start = time.perf_counter()
+        with concurrent.futures.ThreadPoolExecutor(threads) as pool:
+            list(pool.map(lambda call: jax.block_until_ready(call()), calls.values()))
+        self.warmup_s += time.perf_counter() - start
+        self._warmed.update(calls)
 
     def program(self, genome: np.ndarray) -> Callable:
         """The static smoothed program of `genome`. The last `KEPT_PROGRAMS` are kept, so that
@@ -185,15 +236,19 @@ class StaticTimer:
         key = self._key(genome)
         if key in self.cache:
             return self.cache[key]
+        warmed = self._warmed.pop(key, None)
         if genome is None:
             seconds = time_render(self.frame(program), runs=self.runs).median_s
         else:  # relative to the unsmoothed program timed alternately with it (D13)
             plain = self.plain_seconds()
             if self._plain_call is None:
                 self._plain_call = self.frame(self.fun)
-            timing = time_render(self.frame(program), runs=self.runs, baseline=self._plain_call,
+            timing = time_render(warmed or self.frame(program), runs=self.runs,
+                                 warmup=0 if warmed else 1, baseline=self._plain_call,
                                  min_seconds=MIN_TIMED_SECONDS)
             seconds = timing.ratio * plain
+            self.warmup_s += timing.first_call_s
+            self.runs_s += sum(timing.runs) + sum(timing.baseline_runs or ())
         self.cache[key] = seconds
         self.measured += 1
         if self.cache_path:
@@ -296,7 +351,7 @@ class CostModel:
     def calibrate(cls, costs: NodeCosts, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> "CostModel":
         """Time `genomes` for real and `fit` the model to those times."""
         plain = timer.plain_seconds()
-        return cls.fit(costs, plain, genomes, [timer.seconds(g) for g in genomes])
+        return cls.fit(costs, plain, genomes, timer.seconds_many(genomes))
 
     @classmethod
     def fit(cls, costs: NodeCosts, plain_seconds: float, genomes: Sequence[np.ndarray],
@@ -322,7 +377,7 @@ class CostModel:
     def validate(self, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> dict[str, Any]:
         """Real timings of `genomes` against the predictions: Spearman's rank correlation and
         the median relative error."""
-        measured = np.asarray([timer.seconds(g) for g in genomes])
+        measured = np.asarray(timer.seconds_many(genomes))
         predicted = self.seconds(np.stack(genomes))
         return {
             "count": len(genomes),

@@ -243,8 +243,9 @@ class SearchResult:
     - `phases_s`: wall time of the genetic search (`genetic`), the timing of its own
       individuals that the cost model is refitted with (`calibration`, see
       `GeneticConfig.bred_calibration`), the cost model's validation (`validation`) and the
-      frontier's real timings (`retime`), and the number of programs timed for real in `run`
-      (`timed`; cached timings are not counted).
+      frontier's real timings (`retime`), the number of programs timed for real in `run`
+      (`timed`; cached timings are not counted), and how much of those timings' wall time
+      went to warm-up calls, which compile (`warmup`), and to timed runs (`runs`).
 
     !!! Example
         ```python
@@ -340,6 +341,7 @@ def run(
     state = _resume(checkpoint, setup, config)
     model = _bred_model(setup, state["bred"])
     calibration_s, timed_before = 0.0, setup.timer.measured
+    warmup_before, runs_before = setup.timer.warmup_s, setup.timer.runs_s
     total = config.restarts * config.generations
     bar = Progress(total, label="search", enabled=progress)
     evaluations = 0
@@ -397,7 +399,8 @@ def run(
     end = time.perf_counter()
     phases = {"genetic": genetic_end - start - calibration_s, "calibration": calibration_s,
               "validation": validation_end - genetic_end, "retime": end - validation_end,
-              "timed": setup.timer.measured - timed_before}
+              "timed": setup.timer.measured - timed_before,
+              "warmup": setup.timer.warmup_s - warmup_before, "runs": setup.timer.runs_s - runs_before}
     return SearchResult(
         frontier=frontier,
         genomes=genomes,
@@ -425,7 +428,7 @@ def _time_bred(setup: Setup, genomes: Sequence[np.ndarray], config: GeneticConfi
     pool = list(distinct.values())
     count = min(config.bred_calibration, len(pool))
     picks = [pool[i] for i in np.random.default_rng(config.seed + 2000).choice(len(pool), count, replace=False)]
-    return picks, [setup.timer.seconds(g) for g in picks]
+    return picks, setup.timer.seconds_many(picks)
 
 
 def _not_fitted(model: CostModel, genomes: Sequence[np.ndarray]) -> list[int]:
@@ -497,11 +500,10 @@ def _final_frontier(setup: Setup, model: CostModel, genomes, errors, labels, ret
         todo = [i for i in front if not measured[i]]
         if not todo:
             break
-        for i in todo:
-            seconds[i] = setup.timer.seconds(genomes[index[i]])
-            measured[i] = True
-            timed_genomes.append(genomes[index[i]])
-            timed_seconds.append(seconds[i])
+        seconds[todo] = setup.timer.seconds_many([genomes[index[i]] for i in todo])
+        measured[todo] = True
+        timed_genomes += [genomes[index[i]] for i in todo]
+        timed_seconds += [seconds[i] for i in todo]
         model = model.refit(timed_genomes, timed_seconds)
         seconds[~measured] = model.seconds(genomes[index[~measured]])
     # When the rounds run out first, a candidate whose time is still a prediction stays off

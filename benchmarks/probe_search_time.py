@@ -1,0 +1,62 @@
+"""Probe: where one scene's search spends its time, without the rest of the benchmark.
+
+    python -m benchmarks.probe_search_time bricks_ripples /tmp/search-time
+
+Sets the search up as the benchmark does (paper budget, the scene's block stride; the no-AA
+frame is timed here, MSAA is not, so a scene timed whole calibrates on its own MSAA timings),
+runs ours' search with the cost model's validation, and prints the preparation's and the
+search's phases (`SearchResult.phases_s`) and how much of the real timings' wall time went to
+warm-up calls (compilation) and to timed runs. OUT holds the timing cache and the checkpoint:
+use a fresh folder for a search from scratch.
+"""
+import os
+import sys
+import time
+from pathlib import Path
+
+from .run import _use_host_devices, _wants_multi_output_fusion
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    name, out = argv[0], Path(argv[1])
+    _use_host_devices("auto")  # as the benchmark: one XLA device per core
+    if _wants_multi_output_fusion("auto"):
+        from smoothjax import enable_multi_output_fusion
+
+        enable_multi_output_fusion()
+    import jax
+
+    from smoothjax.render import default_block_rows, render_ground_truth, training_set
+    from smoothjax.search import run
+
+    from . import _scene
+    from ._budget import BUDGETS
+
+    budget = BUDGETS["paper"]
+    start = time.perf_counter()
+    bench = _scene.SceneBench(name, 480, 320, budget, out, print)
+    gt = render_ground_truth(bench.scene)
+    ts = training_set(bench.scene, n_points=budget.training_points)
+    noaa = bench.variant("no AA", "no AA", bench.plain_call, gt)
+    stride = _scene.search_stride(noaa.ms, budget, -(-320 // default_block_rows(480, 320)))
+    print(f"{len(jax.devices())} devices; no AA {noaa.ms:.1f} ms; block stride {stride}; "
+          f"XLA_FLAGS {os.environ.get('XLA_FLAGS', '')}", flush=True)
+    setup = _scene._search_setup(bench, ts, out / "cache", [noaa], stride)
+    timer = setup.timer
+    print(f"prepare {setup.prepare_s:.0f} s: {timer.measured} programs timed, warm-up calls "
+          f"{timer.warmup_s:.0f} s, timed runs {timer.runs_s:.0f} s", flush=True)
+    result = run(setup, budget.search, checkpoint=out / "cache" / f"{name}-ours.npz",
+                 validate=budget.validate, progress=False)
+    p = result.phases_s
+    print(f"search {result.elapsed_s:.0f} s: genetic {p['genetic']:.0f} s, validation "
+          f"{p['validation']:.0f} s, frontier timing {p['retime']:.0f} s; {p['timed']} programs "
+          f"timed, warm-up calls {p['warmup']:.0f} s, timed runs {p['runs']:.0f} s; Spearman "
+          f"{result.validation['spearman']:.3f}; frontier {len(result.frontier)} points")
+    print(f"prepare + search {setup.prepare_s + result.elapsed_s:.0f} s "
+          f"({setup.prepare_s + result.elapsed_s - p['validation']:.0f} s without the validation); "
+          f"total with the no-AA timing {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
