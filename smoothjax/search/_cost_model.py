@@ -17,9 +17,8 @@ import hashlib
 import json
 import os
 import pathlib
-from typing import Any, Callable, Sequence
-
 import time
+from typing import Any, Callable, Sequence
 
 import jax
 import numpy as np
@@ -196,7 +195,7 @@ class StaticTimer:
                 self._warm(chunk, threads)
             for g in chunk:
                 self.seconds(g)
-        return [self.seconds(g) for g in genomes]
+        return [self.cache[self._key(g)] for g in genomes]
 
     def _warm(self, genomes: Sequence[np.ndarray], threads: int) -> None:
         """Compile `genomes`' programs in threads: their first calls, kept for `_timed`."""
@@ -243,8 +242,8 @@ class StaticTimer:
             plain = self.plain_seconds()
             if self._plain_call is None:
                 self._plain_call = self.frame(self.fun)
-            timing = time_render(warmed or self.frame(program), runs=self.runs,
-                                 warmup=0 if warmed else 1, baseline=self._plain_call,
+            timing = time_render(self.frame(program) if warmed is None else warmed, runs=self.runs,
+                                 warmup=1 if warmed is None else 0, baseline=self._plain_call,
                                  min_seconds=MIN_TIMED_SECONDS)
             seconds = timing.ratio * plain
             self.warmup_s += timing.first_call_s

@@ -500,10 +500,11 @@ def _final_frontier(setup: Setup, model: CostModel, genomes, errors, labels, ret
         todo = [i for i in front if not measured[i]]
         if not todo:
             break
-        seconds[todo] = setup.timer.seconds_many([genomes[index[i]] for i in todo])
-        measured[todo] = True
-        timed_genomes += [genomes[index[i]] for i in todo]
-        timed_seconds += [seconds[i] for i in todo]
+        batch = [genomes[index[i]] for i in todo]
+        times = setup.timer.seconds_many(batch)
+        seconds[todo], measured[todo] = times, True
+        timed_genomes += batch
+        timed_seconds += times
         model = model.refit(timed_genomes, timed_seconds)
         seconds[~measured] = model.seconds(genomes[index[~measured]])
     # When the rounds run out first, a candidate whose time is still a prediction stays off
