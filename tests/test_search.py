@@ -624,3 +624,77 @@ def test_seconds_many_compiles_in_threads_then_times_one_at_a_time(setup, monkey
     assert warmups == [1] + [0 if threads > 1 else 1] * 3
     warmed = {id(c) for c, ident in made if ident != threading.get_ident()}
     assert (threads > 1) == all(id(c) in warmed for c in timed[1:])
+
+
+def test_background_compilation_serves_the_first_call(setup):
+    """`compile_in_background` compiles the population program in a thread; the calls after
+    it reuse that compilation (no second trace) and give the same errors as an evaluator that
+    compiled on its first call."""
+    from smoothjax.search import PopulationEvaluator, rmse
+
+    traces = []
+
+    def loss(estimate, target):
+        traces.append(1)  # runs only while the program is traced
+        return rmse(estimate, target)
+
+    evaluator = PopulationEvaluator(search_job.shader, 0.3, 0, setup.train_args, setup.target,
+                                    setup.nodes, rho=setup.rho, families=setup.families, loss=loss)
+    genomes = np.stack([uniform_genome(len(setup.nodes), f) for f in ("gaussian", "box", "none")])
+    compiling = evaluator.compile_in_background(genomes[0])
+    assert evaluator.compile_in_background(genomes[1]) is compiling  # one compilation
+    compiling.result(timeout=600)
+    assert len(traces) == 1
+    errors = evaluator(genomes)
+    assert len(traces) == 1
+    plain = PopulationEvaluator(search_job.shader, 0.3, 0, setup.train_args, setup.target,
+                                setup.nodes, rho=setup.rho, families=setup.families)
+    np.testing.assert_allclose(errors, plain(genomes), rtol=1e-6)
+
+
+def test_timer_times_nothing_before_background_work_ends(setup, monkeypatch):
+    """With work in the background (`time_after`), `seconds_many` makes every warm-up call
+    first and times a program only once that work is done."""
+    import concurrent.futures
+    import threading
+
+    import jax
+
+    import smoothjax.render._timing as timing
+    from smoothjax.search._cost_model import StaticTimer
+
+    events, lock = [], threading.Lock()
+    genomes = [uniform_genome(len(setup.nodes), f) for f in ("gaussian", "box", "tent")]
+    work = concurrent.futures.Future()
+    warmed_all = threading.Event()
+
+    def frame(program):
+        compiled = jax.jit(program)
+
+        def call():
+            with lock:
+                events.append("call")
+                if events.count("call") == len(genomes):
+                    warmed_all.set()
+            return compiled(*search_job.TIME)
+        return call
+
+    def fake(call, *, runs, baseline=None, warmup=1, **kw):
+        if baseline is None:
+            return types.SimpleNamespace(median_s=0.5)
+        events.append("timed")
+        return types.SimpleNamespace(ratio=2.0, first_call_s=0.0, runs=(1.0,), baseline_runs=(1.0,))
+
+    def finish():  # the background work ends a while after the last warm-up call
+        warmed_all.wait(600)
+        time.sleep(0.2)
+        events.append("done")
+        work.set_result(None)
+
+    monkeypatch.setattr(timing, "time_render", fake)
+    timer = StaticTimer(search_job.shader, 0.3, 0, search_job.TIME, setup.nodes, frame=frame)
+    timer.plain_seconds()
+    timer.time_after(work)
+    threading.Thread(target=finish, daemon=True).start()
+    assert timer.seconds_many(genomes, threads=2) == [1.0] * 3
+    assert events == ["call"] * 3 + ["done"] + ["timed"] * 3

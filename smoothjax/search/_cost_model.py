@@ -151,6 +151,7 @@ class StaticTimer:
         self._programs: collections.OrderedDict[str, Callable] = collections.OrderedDict()
         self._plain_call: Callable[[], Any] | None = None
         self._warmed: dict[str, Callable[[], Any]] = {}  # compiled by `seconds_many`, not yet timed
+        self._background: list[concurrent.futures.Future] = []  # work that no timing may overlap
 
     def _jitted(self, program: Callable) -> Callable[[], Any]:
         compiled = jax.jit(program)
@@ -187,7 +188,9 @@ class StaticTimer:
             key = self._key(g)
             if key not in self.cache:
                 todo.setdefault(key, np.asarray(g, np.int32))
-        batch = max(1, threads) * 2  # well under KEPT_PROGRAMS, so none is evicted before it is timed
+        # Well under KEPT_PROGRAMS, so that none is evicted before it is timed. While work runs
+        # in the background (`time_after`), as many as that are compiled beside it first.
+        batch = KEPT_PROGRAMS // 2 if self._background else max(1, threads) * 2
         pending = list(todo.values())
         for start in range(0, len(pending), batch):
             chunk = pending[start:start + batch]
@@ -196,6 +199,23 @@ class StaticTimer:
             for g in chunk:
                 self.seconds(g)
         return [self.cache[self._key(g)] for g in genomes]
+
+    def time_after(self, work: concurrent.futures.Future) -> None:
+        """Time nothing until `work` (a compilation in the background, say) is done: until
+        then, `seconds_many` compiles its programs beside it and only then times them.
+
+        !!! Example
+            ```python
+            timer.plain_seconds()  # timed on a quiet machine first
+            timer.time_after(evaluator.compile_in_background(genome))
+            timer.seconds_many(calibration_genomes)  # compiles, waits for the evaluator, times
+            ```
+        """
+        self._background.append(work)
+
+    def _wait_for_background(self) -> None:
+        concurrent.futures.wait(self._background)  # its errors are its owner's to raise
+        self._background.clear()
 
     def _warm(self, genomes: Sequence[np.ndarray], threads: int) -> None:
         """Compile `genomes`' programs in threads: their first calls, kept for `_timed`."""
@@ -236,6 +256,7 @@ class StaticTimer:
         if key in self.cache:
             return self.cache[key]
         warmed = self._warmed.pop(key, None)
+        self._wait_for_background()
         if genome is None:
             seconds = time_render(self.frame(program), runs=self.runs).median_s
         else:  # relative to the unsmoothed program timed alternately with it (D13)

@@ -9,6 +9,7 @@ XLA would fold the exact parts of the program at compile time).
 
 from __future__ import annotations
 
+import concurrent.futures
 from typing import Any, Callable, Sequence
 
 import jax
@@ -98,8 +99,33 @@ class PopulationEvaluator:
         )
         self._fn = jax.jit(mapped)
         self.calls = 0
+        self._compiling: concurrent.futures.Future | None = None
+
+    def compile_in_background(self, genome: np.ndarray) -> concurrent.futures.Future:
+        """Compile the population program in a thread (a first call on a chunk of `genome`),
+        so that XLA compiles it while the caller does other work, such as compiling the cost
+        model's calibration programs. The next call waits for it (and raises its error).
+
+        **Returns:** the compilation's future (done once the program is compiled).
+
+        !!! Example
+            ```python
+            compiling = evaluator.compile_in_background(uniform_genome(len(nodes), "gaussian"))
+            ...  # other work, not timed: XLA is busy on the CPU
+            evaluator(population)  # waits for the compilation first
+            ```
+        """
+        if self._compiling is None:
+            chunk = jnp.asarray(np.repeat(np.asarray(genome, np.int32)[None], self.chunk, 0))
+            pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="smoothjax-compile")
+            self._compiling = pool.submit(
+                lambda: jax.block_until_ready(self._fn(chunk, self.rho, self.train_args, self.target)))
+            pool.shutdown(wait=False)  # the thread ends with its one task
+        return self._compiling
 
     def __call__(self, genomes: np.ndarray) -> np.ndarray:
+        if self._compiling is not None:
+            self._compiling.result()
         genomes = np.asarray(genomes, np.int32)
         count = genomes.shape[0]
         padded = -(-count // self.chunk) * self.chunk

@@ -200,9 +200,13 @@ def prepare(
         cache_path = os.path.join(os.fspath(cache_dir), f"timings-{_api.fingerprint(nodes)}.json")
     timer = StaticTimer(fun, sigma, argnums, time_args, nodes, rho=rho, key=key,
                         cache_path=cache_path, runs=timing_runs, frame=frame)
-    costs = node_costs(fun, *(_head(a, 64) for a in time_args), sigma=sigma, argnums=argnums)
     guesses, labels, _ = initial_guesses(len(nodes), GeneticConfig(families=families))
     _record_measured(timer, dict(zip(labels, guesses)), measured or {})
+    # XLA compiles the population program (the search's first minute on a big scene) while the
+    # calibration programs compile; the timer times none of them until it is done.
+    timer.plain_seconds()
+    timer.time_after(evaluator.compile_in_background(guesses[0]))
+    costs = node_costs(fun, *(_head(a, 64) for a in time_args), sigma=sigma, argnums=argnums)
     if calibration is not None:
         guesses = [g for g, label in zip(guesses, labels) if label in calibration]
     mixed = mixed_genomes(Operators(nodes, GeneticConfig(families=families)), mixed_calibration,
