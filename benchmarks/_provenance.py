@@ -102,3 +102,37 @@ def provenance() -> dict[str, str]:
 def same_run(made: dict[str, Any] | None, current: dict[str, Any]) -> bool:
     """Whether a record made with `made` belongs to the run of `current` (`SAME_RUN_KEYS`)."""
     return bool(made) and all(made.get(k) == current.get(k) for k in SAME_RUN_KEYS)
+
+
+class CpuSteal:
+    """The share of this (virtual) machine's CPU time the host gave to others between `start`
+    and `share()`: the steal column of /proc/stat (Linux; None elsewhere). A shared host's steal
+    slows a whole run down, so a probe's wall times are compared with it in view.
+
+    !!! Example
+        ```python
+        steal = CpuSteal()
+        ...  # the work timed
+        steal.share()  # 0.19: a fifth of the CPU time went to other guests
+        ```
+    """
+
+    def __init__(self):
+        self.start = _cpu_jiffies()
+
+    def share(self) -> float | None:
+        end = _cpu_jiffies()
+        if self.start is None or end is None:
+            return None
+        total = sum(end[:8]) - sum(self.start[:8])  # guest time is inside user time
+        return (end[7] - self.start[7]) / total if total > 0 else 0.0
+
+
+def _cpu_jiffies() -> list[int] | None:
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+    except OSError:
+        return None
+    values = [int(v) for v in fields[1:]]
+    return values if fields[0] == "cpu" and len(values) >= 8 else None

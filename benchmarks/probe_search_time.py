@@ -7,19 +7,31 @@ frame is timed here, MSAA is not, so a scene timed whole calibrates on its own M
 runs ours' search with the cost model's validation, and prints the preparation's and the
 search's phases (`SearchResult.phases_s`) and how much of the real timings' wall time went to
 warm-up calls (compilation) and to timed runs. OUT holds the timing cache and the checkpoint:
-use a fresh folder for a search from scratch.
+use a fresh folder for a search from scratch. It prints the share of CPU time the host
+stole from this virtual machine meanwhile (`CpuSteal`): wall times of runs with different
+steal do not compare.
+
+    python -m benchmarks.probe_search_time bricks_ripples /tmp/prepare --prepare-only
+
+stops after the preparation and the first population's evaluation (the genetic search's first
+step, which compiles the population program unless the preparation did).
 """
 import os
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
+from ._provenance import CpuSteal
 from .run import _use_host_devices, _wants_multi_output_fusion
 
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     name, out = argv[0], Path(argv[1])
+    prepare_only = "--prepare-only" in argv[2:]
+    steal = CpuSteal()
     _use_host_devices("auto")  # as the benchmark: one XLA device per core
     if _wants_multi_output_fusion("auto"):
         from smoothjax import enable_multi_output_fusion
@@ -46,6 +58,16 @@ def main(argv=None):
     timer = setup.timer
     print(f"prepare {setup.prepare_s:.0f} s: {timer.measured} programs timed, warm-up calls "
           f"{timer.warmup_s:.0f} s, timed runs {timer.runs_s:.0f} s", flush=True)
+    if prepare_only:
+        from smoothjax.search._genetic import Operators, initial_population
+
+        t0 = time.perf_counter()
+        population = initial_population(Operators(setup.nodes, budget.search), np.random.default_rng(0), set())
+        setup.errors(population)
+        first = time.perf_counter() - t0
+        print(f"first population ({len(population)}) evaluated in {first:.0f} s; prepare + that "
+              f"{setup.prepare_s + first:.0f} s; {_steal(steal)}")
+        return
     result = run(setup, budget.search, checkpoint=out / "cache" / f"{name}-ours.npz",
                  validate=budget.validate, progress=False)
     p = result.phases_s
@@ -55,7 +77,12 @@ def main(argv=None):
           f"{result.validation['spearman']:.3f}; frontier {len(result.frontier)} points")
     print(f"prepare + search {setup.prepare_s + result.elapsed_s:.0f} s "
           f"({setup.prepare_s + result.elapsed_s - p['validation']:.0f} s without the validation); "
-          f"total with the no-AA timing {time.perf_counter() - start:.0f} s")
+          f"total with the no-AA timing {time.perf_counter() - start:.0f} s; {_steal(steal)}")
+
+
+def _steal(steal: CpuSteal) -> str:
+    share = steal.share()
+    return "CPU steal unknown" if share is None else f"CPU steal {share:.0%}"
 
 
 if __name__ == "__main__":
