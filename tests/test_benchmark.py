@@ -10,7 +10,8 @@ import jax
 import pytest
 
 from benchmarks import run as bench
-from benchmarks._provenance import fingerprint_sources, provenance, same_run
+from benchmarks import _provenance
+from benchmarks._provenance import CpuSteal, fingerprint_sources, provenance, same_run
 
 
 @pytest.fixture(scope="module")
@@ -279,3 +280,12 @@ def test_compare_runs_sums_search_with_and_without_validation(tmp_path, capsys):
     assert lines[0] == "1 scenes in both: a"
     assert lines[3].endswith("| 0.40 | 0.30 | 4.00 | 1 | 0.80 | 0 | 60.00 | 60.00 | 100 |")
     assert lines[4].endswith("| 0.40 | 0.30 | 4.00 | 1 | 0.95 | 1 | 60.00 | 40.00 | 100 |")
+
+
+def test_cpu_steal_is_the_steal_columns_share_of_the_cpu_time_between_two_reads(monkeypatch):
+    """/proc/stat's first line: user nice system idle iowait irq softirq steal (guest ...)."""
+    reads = iter([[100, 0, 50, 800, 0, 0, 0, 50, 7], [160, 0, 70, 900, 10, 0, 0, 110, 9], None])
+    monkeypatch.setattr(_provenance, "_cpu_jiffies", lambda: next(reads))
+    steal = CpuSteal()
+    assert steal.share() == pytest.approx(60 / 250)
+    assert steal.share() is None  # no /proc/stat: unknown, not zero
