@@ -7,14 +7,17 @@ For each preset it prints the whole frame's median and the strided frame's (time
 time relative to no AA measured on each frame. The search of a slow scene times its programs on
 the strided frame (`search_frame_ms` in `benchmarks/_budget.py`).
 """
-import sys
-
+from . import _probe
 from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    name, stride, presets = argv[0], int(argv[1]), argv[2:]
+    parser = _probe.parser(__spec__.name, __doc__)
+    _probe.add_scene(parser)
+    parser.add_argument("stride", type=int, metavar="K", help="time every K-th block of rows")
+    parser.add_argument("presets", nargs="+", metavar="PRESET", help="uniform policy presets")
+    args = parser.parse_args(argv)
+    name, stride, presets = args.scene, args.stride, args.presets
     if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
         from smoothjax import enable_multi_output_fusion
 

@@ -8,16 +8,20 @@ every STRIDE-th block of rows, as the search's timer does): COUNT one after anot
 more in a pool of `COMPILE_THREADS` threads (`StaticTimer.seconds_many`). Prints the wall time
 of each batch and each program's first-call and second-call seconds.
 """
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 
+from . import _probe
 from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    name, stride, count = argv[0], int(argv[1]), int(argv[2])
+    parser = _probe.parser(__spec__.name, __doc__)
+    _probe.add_scene(parser)
+    parser.add_argument("stride", type=int, metavar="STRIDE", help="run every STRIDE-th block of rows")
+    parser.add_argument("count", type=int, metavar="COUNT", help="programs per batch")
+    args = parser.parse_args(argv)
+    name, stride, count = args.scene, args.stride, args.count
     if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
         from smoothjax import enable_multi_output_fusion
 

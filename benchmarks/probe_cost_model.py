@@ -24,15 +24,15 @@ and its nodes per family.
     python -m benchmarks.probe_cost_model all --commit 098e3d8   # every scene, then the means
     python -m benchmarks.probe_cost_model checkerboard --programs --commit 99a1be4
 """
-import argparse
 from pathlib import Path
 
+from . import _probe
 from ._budget import BUDGETS
 from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = _probe.parser(__spec__.name, __doc__)
     parser.add_argument("scene", help="a scene with a record in OUT/scenes, or 'all'")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/paper"))
     parser.add_argument("--budget", default="paper", choices=sorted(BUDGETS))

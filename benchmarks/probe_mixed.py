@@ -16,6 +16,8 @@ import smoothjax
 from smoothjax.render import render_planar
 from smoothjax.scenes import get_scene
 
+from . import _probe
+
 
 def _ms(call, runs: int = 5) -> float:
     jax.block_until_ready(call())
@@ -65,6 +67,11 @@ def circles() -> None:
         print(f"circles 480 x 320, {label:38s} {_ms(lambda: render_planar(fn, 480, 320)):8.1f} ms")
 
 
-if __name__ == "__main__":
+def main(argv: list[str] | None = None) -> None:
+    _probe.parser(__spec__.name, __doc__).parse_args(argv)  # no options: --help only
     small_program()
     circles()
+
+
+if __name__ == "__main__":
+    main()

@@ -10,17 +10,15 @@ vmapped optimistix Nelder-Mead with multi-output fusion, which this probe, like 
 turns on).
 """
 
-import sys
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import scipy.optimize
 
 import smoothjax
+from smoothjax.quality._nelder_mead import _solve
 
-smoothjax.enable_multi_output_fusion()
-from smoothjax.quality._nelder_mead import _solve  # noqa: E402
+from . import _probe
 
 STEP, RTOL, ATOL = 0.5, 1e-4, 1e-6
 
@@ -58,8 +56,14 @@ def scipy_reference(hessians, centres):
     return stalled, float(np.median(steps))
 
 
-def main(argv: list[str]) -> None:
-    dim, count, seed = (int(a) for a in (argv + ["3", "100", "0"][len(argv):]))
+def main(argv: list[str] | None = None) -> None:
+    parser = _probe.parser(__spec__.name, __doc__)
+    parser.add_argument("dim", type=int, nargs="?", default=3, help="dimension (default 3)")
+    parser.add_argument("count", type=int, nargs="?", default=100, help="problems (default 100)")
+    parser.add_argument("seed", type=int, nargs="?", default=0, help="seed (default 0)")
+    args = parser.parse_args(argv)
+    dim, count, seed = args.dim, args.count, args.seed
+    smoothjax.enable_multi_output_fusion()  # as the tests; before the first compilation
     hessians, centres = problems(dim, count, seed)
     conds = [np.linalg.cond(h) for h in hessians]
     print(f"{count} random {dim}-D quadratics (seed {seed}), condition numbers "
@@ -73,4 +77,4 @@ def main(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main()

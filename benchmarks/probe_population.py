@@ -9,17 +9,17 @@ paper's 40 individuals and 5000 training points (random pixel positions, seed 0,
 a constant target: the errors are deterministic functions of the genomes, which is what a
 comparison needs). It prints the first call (compilation included) and the median of three.
 """
-import argparse
 import json
 import statistics
 import time
 
+from . import _probe
 from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("scene")
+    parser = _probe.parser(__spec__.name, __doc__)
+    _probe.add_scene(parser)
     parser.add_argument("--points", type=int, default=5000)
     parser.add_argument("--out", help="save the errors (.npy) here")
     args = parser.parse_args(argv)

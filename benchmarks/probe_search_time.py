@@ -17,20 +17,25 @@ stops after the preparation and the first population's evaluation (the genetic s
 step, which compiles the population program unless the preparation did).
 """
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from . import _probe
 from ._provenance import CpuSteal
 from .run import _use_host_devices, _wants_multi_output_fusion
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    name, out = argv[0], Path(argv[1])
-    prepare_only = "--prepare-only" in argv[2:]
+    parser = _probe.parser(__spec__.name, __doc__)
+    _probe.add_scene(parser)
+    parser.add_argument("out", type=Path, metavar="OUT",
+                        help="folder for the timing cache and the checkpoint")
+    parser.add_argument("--prepare-only", action="store_true",
+                        help="stop after the preparation and the first population's evaluation")
+    args = parser.parse_args(argv)
+    name, out, prepare_only = args.scene, args.out, args.prepare_only
     steal = CpuSteal()
     _use_host_devices("auto")  # as the benchmark: one XLA device per core
     if _wants_multi_output_fusion("auto"):

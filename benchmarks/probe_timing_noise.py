@@ -9,15 +9,16 @@ relative to the first program's.
 
     python -m benchmarks.probe_timing_noise sin_quadratic
 """
-import argparse
 import os
 import statistics
 import time
 
+from . import _probe
+
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("scene")
+    parser = _probe.parser(__spec__.name, __doc__)
+    _probe.add_scene(parser)
     parser.add_argument("--repeats", type=int, default=4)
     args = parser.parse_args(argv)
     os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")  # as the benchmark

@@ -1,0 +1,20 @@
+"""What the probes' command lines share: the usage taken from the probe's docstring, and a
+scene name checked against the registry before any work starts."""
+import argparse
+
+
+def parser(module: str, doc: str) -> argparse.ArgumentParser:
+    """A parser whose description is the first line of `doc` and whose epilog (the examples) is
+    the rest, kept as written. `module` is the probe's dotted name (its `__spec__.name`)."""
+    head, _, rest = doc.strip().partition("\n")
+    return argparse.ArgumentParser(prog=f"python -m {module}", description=head,
+                                   epilog=rest.strip() or None,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
+def add_scene(parser: argparse.ArgumentParser) -> None:
+    """A positional SCENE, one of `smoothjax.scenes.list_scenes()`."""
+    from smoothjax.scenes import list_scenes  # starts no XLA backend: probes set devices after
+
+    parser.add_argument("scene", choices=list_scenes(), metavar="SCENE",
+                        help="a scene name, e.g. bricks_ripples (one of the 21 benchmark scenes)")
