@@ -162,6 +162,7 @@ def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], s
         # the cost model's calibration reuses them, as the timer records times (relative to no
         # AA's, timed alternately with it, times no AA's)
         measured=_as_timer_records(measured) if stride == 1 else None,
+        compile_early=True,  # the search runs next
     )
 
 

@@ -698,3 +698,29 @@ def test_timer_times_nothing_before_background_work_ends(setup, monkeypatch):
     threading.Thread(target=finish, daemon=True).start()
     assert timer.seconds_many(genomes, threads=2) == [1.0] * 3
     assert events == ["call"] * 3 + ["done"] + ["timed"] * 3
+
+
+@pytest.mark.parametrize("early", [False, True])
+def test_prepare_compiles_the_population_program_early_only_when_asked(early, monkeypatch):
+    """`prepare(compile_early=True)` starts the population program's compilation before the
+    calibration (the timer waits for it); by default it does not, so that a process that
+    never searches does not wait at exit for a compilation it never uses. `search` asks."""
+    from smoothjax.search import _search
+    from smoothjax.search._evaluate import PopulationEvaluator
+
+    started = []
+    real = PopulationEvaluator.compile_in_background
+    monkeypatch.setattr(PopulationEvaluator, "compile_in_background",
+                        lambda self, genome: started.append(1) or real(self, genome))
+    kwargs = dict(time_args=search_job.TIME, families=("gaussian", "none"), ground_truth_samples=64,
+                  calibration=("gaussian",), mixed_calibration=0, calibrate_rho=False)
+    setup = _search.prepare(search_job.shader, 0.3, search_job.TRAIN, compile_early=early, **kwargs)
+    assert len(started) == int(early)
+    assert (setup.evaluator._compiling is not None) == early
+    if early:
+        setup.evaluator._compiling.result(timeout=600)  # not left running beside later tests
+    captured = {}
+    monkeypatch.setattr(_search, "prepare", lambda *a, **k: captured.update(k) or setup)
+    monkeypatch.setattr(_search, "run", lambda setup, *a, **k: None)
+    _search.search(search_job.shader, 0.3, search_job.TRAIN, **kwargs)
+    assert captured["compile_early"] is True

@@ -142,6 +142,7 @@ def prepare(
     timing_runs: int = 5,
     frame: Callable[[Callable], Callable[[], Any]] | None = None,
     measured: dict[str, float] | None = None,
+    compile_early: bool = False,
 ) -> Setup:
     """Build a search's evaluator, timer and cost model.
 
@@ -169,6 +170,11 @@ def prepare(
       timed again (the benchmark has just timed no AA and MSAA on the same frame). Give them
       as the timer records times: each program's time relative to the unsmoothed program's
       (timed alternately) times the "plain" seconds.
+    - `compile_early`: compile the population program in a thread while the calibration
+      programs compile (none is timed until it is done), for a caller that runs the search
+      next (`search` does): on bricks_ripples it took about 6% off the preparation and first
+      population. Off by default, since a process that never evaluates a population would
+      still wait for that compilation when it exits.
 
     **Returns:** a `Setup`.
 
@@ -202,10 +208,9 @@ def prepare(
                         cache_path=cache_path, runs=timing_runs, frame=frame)
     guesses, labels, _ = initial_guesses(len(nodes), GeneticConfig(families=families))
     _record_measured(timer, dict(zip(labels, guesses)), measured or {})
-    # XLA compiles the population program (the search's first minute on a big scene) while the
-    # calibration programs compile; the timer times none of them until it is done.
     timer.plain_seconds()
-    timer.time_after(evaluator.compile_in_background(guesses[0]))
+    if compile_early:  # the search's first minute on a big scene, beside the calibration's
+        timer.time_after(evaluator.compile_in_background(guesses[0]))
     costs = node_costs(fun, *(_head(a, 64) for a in time_args), sigma=sigma, argnums=argnums)
     if calibration is not None:
         guesses = [g for g, label in zip(guesses, labels) if label in calibration]
@@ -625,7 +630,7 @@ def search(
             print(point.relative_time, point.error, point.policy.describe())
         ```
     """
-    setup = prepare(fun, sigma, train_args, **prepare_kwargs)
+    setup = prepare(fun, sigma, train_args, **{"compile_early": True, **prepare_kwargs})
     return run(setup, config, checkpoint=checkpoint, progress=progress, validate=validate)
 
 
