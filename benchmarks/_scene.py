@@ -146,7 +146,10 @@ def search_stride(noaa_ms: float, budget: Budget, blocks: int) -> int:
     return int(min(blocks, np.ceil(noaa_ms / budget.strided_frame_ms)))
 
 
-def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], stride: int):
+def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], stride: int, *,
+                  compile_early: bool):
+    """`prepare` for the scene's search; `compile_early` where a search will evaluate a
+    population next (not when it resumes from a finished checkpoint)."""
     train = (jnp.asarray(ts.x), jnp.asarray(ts.y), jnp.asarray(ts.t))
     target = tuple(jnp.asarray(ts.ground_truth[:, c]) for c in range(3))
     gx, gy = pixel_grid(bench.width, bench.height)
@@ -162,7 +165,7 @@ def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], s
         # the cost model's calibration reuses them, as the timer records times (relative to no
         # AA's, timed alternately with it, times no AA's)
         measured=_as_timer_records(measured) if stride == 1 else None,
-        compile_early=True,  # the search runs next
+        compile_early=compile_early,
     )
 
 
@@ -268,14 +271,14 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
     stride = search_stride(noaa.ms, budget, -(-height // default_block_rows(width, height)))
     log("search: preparing (nodes, correlations, evaluator, cost model)"
         + (f"; programs timed on one block of rows in {stride}" if stride > 1 else ""))
-    setup = _search_setup(bench, ts, cache, [noaa, *msaa], stride)
-    bench.timer = setup.timer
-    searches = {}
 
     def checkpoint(method: str) -> Path:
         return cache / f"{name}-{width}x{height}-{method}.npz"
 
     resumed = checkpoint("ours").exists()  # then its time is not measured end to end
+    setup = _search_setup(bench, ts, cache, [noaa, *msaa], stride, compile_early=not resumed)
+    bench.timer = setup.timer
+    searches = {}
     for method, families, config in (("ours", setup.families, budget.search),
                                      ("dorn", ("none", "dorn"), budget.dorn_search)):
         this = setup if method == "ours" else setup.with_families(families)

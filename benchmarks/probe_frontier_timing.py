@@ -39,7 +39,8 @@ def main(argv=None):
     budget = BUDGETS["paper"]
     bench = _scene.SceneBench(args.scene, 480, 320, budget, args.out, print)
     ts = training_set(bench.scene, n_points=budget.training_points)
-    setup = _scene._search_setup(bench, ts, args.out / "cache", [], args.stride)
+    setup = _scene._search_setup(bench, ts, args.out / "cache", [], args.stride,
+                                 compile_early=False)  # a finished search: nothing to evaluate
     timer, before = setup.timer, setup.timer.measured
     batches = []
     timed = timer.seconds_many

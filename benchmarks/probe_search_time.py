@@ -59,7 +59,9 @@ def main(argv=None):
     stride = _scene.search_stride(noaa.ms, budget, -(-320 // default_block_rows(480, 320)))
     print(f"{len(jax.devices())} devices; no AA {noaa.ms:.1f} ms; block stride {stride}; "
           f"XLA_FLAGS {os.environ.get('XLA_FLAGS', '')}", flush=True)
-    setup = _scene._search_setup(bench, ts, out / "cache", [noaa], stride)
+    checkpoint = out / "cache" / f"{name}-ours.npz"
+    setup = _scene._search_setup(bench, ts, out / "cache", [noaa], stride,
+                                 compile_early=not checkpoint.exists())
     timer = setup.timer
     print(f"prepare {setup.prepare_s:.0f} s: {timer.measured} programs timed, warm-up calls "
           f"{timer.warmup_s:.0f} s, timed runs {timer.runs_s:.0f} s", flush=True)
@@ -73,7 +75,7 @@ def main(argv=None):
         print(f"first population ({len(population)}) evaluated in {first:.0f} s; prepare + that "
               f"{setup.prepare_s + first:.0f} s; {_steal(steal)}")
         return
-    result = run(setup, budget.search, checkpoint=out / "cache" / f"{name}-ours.npz",
+    result = run(setup, budget.search, checkpoint=checkpoint,
                  validate=budget.validate, progress=False)
     p = result.phases_s
     print(f"search {result.elapsed_s:.0f} s: genetic {p['genetic']:.0f} s, validation "
