@@ -335,7 +335,7 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
             "timer_s": {"warmup": setup.timer.warmup_s, "runs": setup.timer.runs_s},
             "dorn_s": searches["dorn"][1], "resumed": resumed, "evaluations": result.evaluations,
             "individuals": int(len(result.errors)), "shares": result.shares,
-            "phases_s": result.phases_s,
+            "phases_s": result.phases_s, "retime_rounds": result.retime_rounds,
             "cost_model": result.validation and {
                 k: result.validation[k] for k in ("count", "spearman", "median_relative_error",
                                                   "measured_s", "predicted_s")},

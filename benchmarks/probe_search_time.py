@@ -81,7 +81,8 @@ def main(argv=None):
     print(f"search {result.elapsed_s:.0f} s: genetic {p['genetic']:.0f} s, validation "
           f"{p['validation']:.0f} s, frontier timing {p['retime']:.0f} s; {p['timed']} programs "
           f"timed, warm-up calls {p['warmup']:.0f} s, timed runs {p['runs']:.0f} s; Spearman "
-          f"{result.validation['spearman']:.3f}; frontier {len(result.frontier)} points")
+          f"{result.validation['spearman']:.3f}; frontier {len(result.frontier)} points; frontier "
+          f"timing {sum(result.retime_rounds)} programs in rounds {result.retime_rounds}")
     print(f"prepare + search {setup.prepare_s + result.elapsed_s:.0f} s "
           f"({setup.prepare_s + result.elapsed_s - p['validation']:.0f} s without the validation); "
           f"total with the no-AA timing {time.perf_counter() - start:.0f} s; {_steal(steal)}")

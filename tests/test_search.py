@@ -487,6 +487,9 @@ def test_retimed_frontier_is_all_measured(setup):
     assert min(phases[k] for k in steps) >= 0
     # (the retiming can also time candidates that then fall off the frontier)
     assert phases["timed"] == len(setup.timer.cache) - cached_before
+    # its rounds are reported: programs timed for the frontier, besides the validation's
+    assert sum(result.retime_rounds) <= phases["timed"]
+    assert result.summary()["retime_rounds"] == result.retime_rounds
 
 
 def test_frontier_leaves_out_predicted_times_when_rounds_run_out(setup, monkeypatch):

@@ -34,12 +34,9 @@ from ._genetic import (
     mixed_genomes,
     next_generation,
 )
+from ._frontier_timing import RETIME_MARGIN, RETIME_NEIGHBOURS, RETIME_ROUNDS, time_frontier
 from ._pareto import frontier_indices, pareto_ranks
 from ._progress import Progress
-
-#: Most rounds of frontier timing (each times the frontier's unmeasured members); the loop
-#: usually ends in two or three.
-RETIME_ROUNDS = 10
 
 #: Seed of the random mixed programs a cost model is calibrated on (the same for every run).
 MIXED_CALIBRATION_SEED = 2018
@@ -255,6 +252,7 @@ class SearchResult:
       frontier's real timings (`retime`), the number of programs timed for real in `run`
       (`timed`; cached timings are not counted), and how much of those timings' wall time
       went to warm-up calls, which compile (`warmup`), and to timed runs (`runs`).
+    - `retime_rounds`: the programs the frontier timing timed in each of its rounds.
 
     !!! Example
         ```python
@@ -277,6 +275,7 @@ class SearchResult:
     plain_seconds: float
     phases_s: dict[str, float] = dataclasses.field(default_factory=dict)
     cost_model: CostModel | None = None
+    retime_rounds: list[int] = dataclasses.field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -289,6 +288,7 @@ class SearchResult:
             "config": self.config.as_dict(),
             "plain_seconds": self.plain_seconds,
             "phases_s": self.phases_s,
+            "retime_rounds": self.retime_rounds,
         }
 
     def save(self, path: str | os.PathLike) -> None:
@@ -310,6 +310,8 @@ def run(
     validate: int = 0,
     retime: bool = True,
     frontier_step: float = 0.03,
+    retime_margin: float = RETIME_MARGIN,
+    retime_neighbours: int = RETIME_NEIGHBOURS,
     stop_after: int | None = None,
 ) -> SearchResult:
     """Run the genetic search.
@@ -330,6 +332,11 @@ def run(
     - `frontier_step`: the returned frontier is thinned to points whose errors are at least
       this fraction apart (the fastest of each band, and the most accurate point), so that
       near-duplicates are neither timed nor rendered (0: the whole frontier).
+    - `retime_margin`: while the frontier is timed, an unmeasured candidate's predicted time
+      counts this fraction longer (the cost model's typical error; `time_frontier`), so that
+      fewer candidates the model underprices are timed only to fall off the frontier.
+    - `retime_neighbours`: and it is corrected by the real-to-predicted ratio of this many
+      timed programs with the nearest genomes (0: not corrected).
     - `stop_after`: stop after this many population evaluations (for tests of resumption).
 
     **Returns:** a `SearchResult`.
@@ -404,7 +411,8 @@ def run(
         picks = np.random.default_rng(config.seed + 1000).choice(pool, size=min(validate, len(pool)), replace=False)
         validation = model.validate(setup.timer, [genomes[i] for i in picks])
     validation_end = time.perf_counter()
-    frontier = _final_frontier(setup, model, genomes, errors, labels, retime, validation, frontier_step)
+    frontier, rounds = _final_frontier(setup, model, genomes, errors, labels, retime, validation,
+                                       frontier_step, retime_margin, retime_neighbours)
     end = time.perf_counter()
     phases = {"genetic": genetic_end - start - calibration_s, "calibration": calibration_s,
               "validation": validation_end - genetic_end, "retime": end - validation_end,
@@ -424,6 +432,7 @@ def run(
         plain_seconds=model.plain_seconds,
         phases_s=phases,
         cost_model=model,
+        retime_rounds=rounds,
     )
 
 
@@ -481,57 +490,34 @@ def _labels(population, ops: Operators, restart: int, generation: int) -> list[s
 
 
 def _final_frontier(setup: Setup, model: CostModel, genomes, errors, labels, retime: bool,
-                    validation: dict | None = None, step: float = 0.0) -> list[FrontierPoint]:
-    """The frontier over every individual, with its times measured for real: re-time the
-    frontier's members until every member of the recomputed frontier is measured. After each
-    round the cost model is refitted to every time measured so far (calibration, validation
-    and frontier), so that the unmeasured candidates' predicted times improve and the loop ends
-    in a few rounds."""
+                    validation: dict | None = None, step: float = 0.0,
+                    margin: float = 0.0, neighbours: int = 0
+                    ) -> tuple[list[FrontierPoint], list[int]]:
+    """The frontier over every distinct individual: with `retime`, only of programs timed for
+    real (`time_frontier`: rounds of timing the frontier's unmeasured members, the cost model
+    refitted to every real time in between); without, of predicted times where none is known.
+    Returns the frontier and the programs timed in each round."""
     unique: dict[bytes, int] = {}
     for i, g in enumerate(genomes):
         unique.setdefault(genome_key(g), i)
     index = np.asarray(sorted(unique.values()))
-    seconds = model.seconds(genomes[index])
-    measured = np.zeros(len(index), bool)
-    timed_genomes = [np.asarray(g) for g in validation["genomes"]] if validation else []
-    timed_seconds = list(validation["measured_s"]) if validation else []
-    # Candidates already timed start with their real times: the validation's, and with
-    # retiming the cost model's calibration programs (uniform dorn, say, which the model may
-    # price off the frontier).
-    fitted = (list(model.fit_genomes), list(model.fit_seconds)) if retime else ([], [])
-    position = {genome_key(genomes[j]): i for i, j in enumerate(index)}
-    for g, sec in zip(fitted[0] + timed_genomes, fitted[1] + timed_seconds):
-        i = position.get(genome_key(g))
-        if i is not None:
-            seconds[i], measured[i] = sec, True
-    for _ in range(RETIME_ROUNDS if retime else 0):
-        front = frontier_indices(seconds, errors[index], step)
-        todo = [i for i in front if not measured[i]]
-        if not todo:
-            break
-        batch = [genomes[index[i]] for i in todo]
-        times = setup.timer.seconds_many(batch)
-        seconds[todo], measured[todo] = times, True
-        timed_genomes += batch
-        timed_seconds += times
-        model = model.refit(timed_genomes, timed_seconds)
-        seconds[~measured] = model.seconds(genomes[index[~measured]])
-    # When the rounds run out first, a candidate whose time is still a prediction stays off
-    # the frontier: with retiming, every returned time is real.
-    candidates = np.flatnonzero(measured) if retime else np.arange(len(index))
-    front = candidates[frontier_indices(seconds[candidates], errors[index[candidates]], step)]
-    points = []
-    for i in front:
-        g = genomes[index[i]]
-        points.append(FrontierPoint(
-            policy=setup.policy(g),
-            seconds=float(seconds[i]),
-            relative_time=float(seconds[i] / model.plain_seconds),
-            error=float(errors[index[i]]),
-            measured=bool(measured[i]),
-            label=labels[index[i]],
-        ))
-    return points
+    timed = (validation["genomes"], validation["measured_s"]) if validation else ((), ())
+    timing = time_frontier(model, genomes[index], errors[index], setup.timer.seconds_many,
+                           timed=timed, step=step, rounds=RETIME_ROUNDS if retime else 0,
+                           margin=margin, neighbours=neighbours)
+    if retime:
+        front = timing.frontier(errors[index], step)
+    else:
+        front = frontier_indices(timing.seconds, errors[index], step)
+    points = [FrontierPoint(
+        policy=setup.policy(genomes[index[i]]),
+        seconds=float(timing.seconds[i]),
+        relative_time=float(timing.seconds[i] / model.plain_seconds),
+        error=float(errors[index[i]]),
+        measured=bool(timing.measured[i]),
+        label=labels[index[i]],
+    ) for i in front]
+    return points, timing.rounds
 
 
 def shares(nodes: Sequence[NodeInfo], policies: Sequence[Policy]) -> dict[str, dict[str, float]]:
