@@ -11,7 +11,9 @@ timer: a program's real time where the run measured it, else the cost model refi
 real time of the run (so the counts are estimates where the stand-in answers). It prints the
 programs each margin times (and how many of them the stand-in timed), its rounds and its
 frontier. `--timings-from DIR` reads a cache made by other code: DIR is that code's
-`smoothjax` folder (a git worktree of the commit that ran, say).
+`smoothjax` folder (a git worktree of the commit that ran, say). `--detail` prints every program
+timed: its round, predicted and real time relative to no AA (`*`: the stand-in's), its training
+error and how many of its nodes each family has.
 """
 from pathlib import Path
 
@@ -26,6 +28,7 @@ def main(argv=None):
     parser.add_argument("stride", type=int, metavar="STRIDE", help="the block stride it printed")
     parser.add_argument("--margins", type=float, nargs="+", default=[0.0, 0.1], metavar="MARGIN")
     parser.add_argument("--neighbours", type=int, nargs="+", default=[0], metavar="K")
+    parser.add_argument("--detail", action="store_true", help="print every program timed")
     parser.add_argument("--timings-from", type=Path, metavar="DIR",
                         help="the smoothjax folder of the code that made the run's timings")
     args = parser.parse_args(argv)
@@ -83,10 +86,29 @@ def main(argv=None):
                                margin=margin, neighbours=k)
         front = timing.frontier(errors, 0.03)
         guessed = sum(genome_key(g) not in real for g in asked)
+        if args.detail:
+            _print_detail(timing, genomes, errors, real, model.plain_seconds)
         print(f"margin {margin:g}, {k} neighbours: {len(asked)} programs ({guessed} timed by the stand-in) in "
               f"{len(timing.rounds)} rounds {timing.rounds}; frontier {len(front)} points (relative "
               f"time, error): " + ", ".join(f"({timing.seconds[i] / model.plain_seconds:.2f}, "
                                            f"{errors[i]:.4f})" for i in front), flush=True)
+
+
+def _print_detail(timing, genomes, errors, real, plain) -> None:
+    from collections import Counter
+
+    from smoothjax import FAMILIES, SAMPLE_COUNTS
+    from smoothjax.search._genetic import genome_key
+
+    for r, (todo, predicted) in enumerate(zip(timing.timed, timing.predicted), 1):
+        for i, p in zip(todo, predicted):
+            g = genomes[i]
+            families = Counter(FAMILIES[f] for f in g[:, 0])
+            counts = sorted({SAMPLE_COUNTS[c] for f, c in zip(g[:, 0], g[:, 2]) if FAMILIES[f] == "mc"})
+            mark = "" if genome_key(g) in real else "*"
+            print(f"  round {r}: predicted {p / plain:6.2f} real {timing.seconds[i] / plain:6.2f}{mark:1s} "
+                  f"error {errors[i]:.4f}  " + " ".join(f"{f}:{n}" for f, n in families.most_common())
+                  + (f" (mc n {counts})" if counts else ""))
 
 
 if __name__ == "__main__":

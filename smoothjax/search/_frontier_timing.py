@@ -39,13 +39,16 @@ RETIME_NEIGHBOURS = 5
 @dataclasses.dataclass
 class FrontierTiming:
     """The outcome of `time_frontier`, per candidate: `seconds` (real where `measured`, else
-    the final model's prediction), and the programs timed in each round (`rounds`) and the cost
-    model refitted on every real time (`model`)."""
+    the final model's prediction), and the programs timed in each round (`rounds`), their
+    indices and predicted seconds before they were timed (`timed`, `predicted`: one array per
+    round) and the cost model refitted on every real time (`model`)."""
 
     seconds: np.ndarray
     measured: np.ndarray
     rounds: list[int]
     model: CostModel
+    timed: list[np.ndarray] = dataclasses.field(default_factory=list)
+    predicted: list[np.ndarray] = dataclasses.field(default_factory=list)
 
     def frontier(self, errors: np.ndarray, step: float) -> np.ndarray:
         """Indices of the frontier of the measured candidates (no predicted time on it)."""
@@ -104,12 +107,16 @@ def time_frontier(
         seconds[~measured] *= _neighbour_ratio(model, genomes[~measured], genomes[measured],
                                                seconds[measured], neighbours)
     counts: list[int] = []
+    timed_rounds: list[np.ndarray] = []
+    predicted: list[np.ndarray] = []
     for _ in range(rounds):
         ranked = np.where(measured, seconds, seconds * (1.0 + margin))
         todo = [i for i in frontier_indices(ranked, errors, step) if not measured[i]]
         if not todo:
             break
         batch = [genomes[i] for i in todo]
+        timed_rounds.append(np.asarray(todo))
+        predicted.append(seconds[todo].copy())
         times = [float(t) for t in time_many(batch)]
         seconds[todo], measured[todo] = times, True
         counts.append(len(todo))
@@ -118,7 +125,7 @@ def time_frontier(
         if neighbours:
             seconds[~measured] *= _neighbour_ratio(model, genomes[~measured], genomes[measured],
                                                    seconds[measured], neighbours)
-    return FrontierTiming(seconds, measured, counts, model)
+    return FrontierTiming(seconds, measured, counts, model, timed_rounds, predicted)
 
 
 def _genes(genomes: np.ndarray) -> np.ndarray:
