@@ -96,13 +96,8 @@ def time_frontier(
     extra = [np.asarray(g) for g in timed[0]], [float(s) for s in timed[1]]
     if extra[0]:
         model = model.refit(*extra)
-    seconds = model.seconds(genomes)
-    measured = np.zeros(len(genomes), bool)
-    position = {genome_key(g): i for i, g in enumerate(genomes)}
-    for g, sec in zip(model.fit_genomes, model.fit_seconds):
-        i = position.get(genome_key(g))
-        if i is not None:
-            seconds[i], measured[i] = sec, True
+    seconds, measured = with_known_times(genomes, model.seconds(genomes),
+                                         (model.fit_genomes, model.fit_seconds))
     if neighbours and measured.any():
         seconds[~measured] *= _neighbour_ratio(model, genomes[~measured], genomes[measured],
                                                seconds[measured], neighbours)
@@ -126,6 +121,19 @@ def time_frontier(
             seconds[~measured] *= _neighbour_ratio(model, genomes[~measured], genomes[measured],
                                                    seconds[measured], neighbours)
     return FrontierTiming(seconds, measured, counts, model, timed_rounds, predicted)
+
+
+def with_known_times(genomes: np.ndarray, seconds: np.ndarray,
+                     known: tuple[Sequence[np.ndarray], Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
+    """`seconds` with the candidates among `known` genomes given their known times, and which
+    candidates those are."""
+    seconds, measured = np.array(seconds, np.float64), np.zeros(len(genomes), bool)
+    position = {genome_key(g): i for i, g in enumerate(genomes)}
+    for g, sec in zip(*known):
+        i = position.get(genome_key(g))
+        if i is not None:
+            seconds[i], measured[i] = sec, True
+    return seconds, measured
 
 
 def _genes(genomes: np.ndarray) -> np.ndarray:

@@ -34,7 +34,13 @@ from ._genetic import (
     mixed_genomes,
     next_generation,
 )
-from ._frontier_timing import RETIME_MARGIN, RETIME_NEIGHBOURS, RETIME_ROUNDS, time_frontier
+from ._frontier_timing import (
+    RETIME_MARGIN,
+    RETIME_NEIGHBOURS,
+    RETIME_ROUNDS,
+    time_frontier,
+    with_known_times,
+)
 from ._pareto import frontier_indices, pareto_ranks
 from ._progress import Progress
 
@@ -490,34 +496,36 @@ def _labels(population, ops: Operators, restart: int, generation: int) -> list[s
 
 
 def _final_frontier(setup: Setup, model: CostModel, genomes, errors, labels, retime: bool,
-                    validation: dict | None = None, step: float = 0.0,
-                    margin: float = 0.0, neighbours: int = 0
-                    ) -> tuple[list[FrontierPoint], list[int]]:
+                    validation: dict | None = None, step: float = 0.0, margin: float = 0.0,
+                    neighbours: int = 0) -> tuple[list[FrontierPoint], list[int]]:
     """The frontier over every distinct individual: with `retime`, only of programs timed for
     real (`time_frontier`: rounds of timing the frontier's unmeasured members, the cost model
-    refitted to every real time in between); without, of predicted times where none is known.
-    Returns the frontier and the programs timed in each round."""
+    refitted to every real time in between); without, of the guiding model's predictions where
+    the validation measured no time. Returns the frontier and the programs timed each round."""
     unique: dict[bytes, int] = {}
     for i, g in enumerate(genomes):
         unique.setdefault(genome_key(g), i)
     index = np.asarray(sorted(unique.values()))
     timed = (validation["genomes"], validation["measured_s"]) if validation else ((), ())
-    timing = time_frontier(model, genomes[index], errors[index], setup.timer.seconds_many,
-                           timed=timed, step=step, rounds=RETIME_ROUNDS if retime else 0,
-                           margin=margin, neighbours=neighbours)
+    rounds: list[int] = []
     if retime:
+        timing = time_frontier(model, genomes[index], errors[index], setup.timer.seconds_many,
+                               timed=timed, step=step, rounds=RETIME_ROUNDS, margin=margin,
+                               neighbours=neighbours)
+        seconds, measured, rounds = timing.seconds, timing.measured, timing.rounds
         front = timing.frontier(errors[index], step)
     else:
-        front = frontier_indices(timing.seconds, errors[index], step)
+        seconds, measured = with_known_times(genomes[index], model.seconds(genomes[index]), timed)
+        front = frontier_indices(seconds, errors[index], step)
     points = [FrontierPoint(
         policy=setup.policy(genomes[index[i]]),
-        seconds=float(timing.seconds[i]),
-        relative_time=float(timing.seconds[i] / model.plain_seconds),
+        seconds=float(seconds[i]),
+        relative_time=float(seconds[i] / model.plain_seconds),
         error=float(errors[index[i]]),
-        measured=bool(timing.measured[i]),
+        measured=bool(measured[i]),
         label=labels[index[i]],
     ) for i in front]
-    return points, timing.rounds
+    return points, rounds
 
 
 def shares(nodes: Sequence[NodeInfo], policies: Sequence[Policy]) -> dict[str, dict[str, float]]:
