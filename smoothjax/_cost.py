@@ -320,7 +320,9 @@ def node_costs(
     table = np.zeros((n, len(FAMILIES), len(SAMPLE_COUNTS)))
     base_values = []
     sizes = np.array([max(int(np.prod(nd.shape)), 1) for nd in node_list], float)
-    counted = {"mc": range(len(SAMPLE_COUNTS)), "quadrature": (0, 2, 3)}
+    # Monte Carlo is traced at the fewest and most samples only: its prices are affine in n
+    # (arrays of n slots, loops of n - 1 trips), so the counts between are interpolated.
+    counted = {"mc": (0, len(SAMPLE_COUNTS) - 1), "quadrature": (0, 2, 3)}
     for f, family in enumerate(FAMILIES):
         for c in counted.get(family, (SAMPLE_COUNTS.index(8),)):
             policy = Policy.uniform(family, n=SAMPLE_COUNTS[c])
@@ -331,6 +333,11 @@ def node_costs(
                 table[:, f, c] = column
             else:
                 table[:, f, :] = column[:, None]
+    m = FAMILIES.index("mc")
+    fewest, most = SAMPLE_COUNTS[0], SAMPLE_COUNTS[-1]
+    for c, count in enumerate(SAMPLE_COUNTS[1:-1], 1):
+        w = (count - fewest) / (most - fewest)
+        table[:, m, c] = (1 - w) * table[:, m, 0] + w * table[:, m, -1]
     # Counts that were not traced: quadrature count 1 (k = 3) equals count 0; count 4 (k = 7)
     # equals count 3 (QUADRATURE_ORDER_FOR_COUNT).
     q = FAMILIES.index("quadrature")

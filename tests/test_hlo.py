@@ -17,7 +17,7 @@ import pytest
 from jax import lax
 
 import smoothjax
-from smoothjax import FAMILIES, SAMPLE_COUNTS
+from smoothjax import FAMILIES, SAMPLE_COUNTS, _cost
 
 _OP = re.compile(r'=\s*"?stablehlo\.(?!constant\b)([a-z_]+)')
 
@@ -115,6 +115,13 @@ def test_node_costs_per_node_and_family():
             assert row[none, 0] < row[gaussian, 0], node
     summary = costs.summary()
     assert [r["primitive"] for r in summary] == [n.primitive for n in nodes]
+    # Monte Carlo counts between 2 and 32 are interpolated (prices affine in n): as traced.
+    for n in (4, 8, 16):
+        traced = _cost._traced_costs(fun, (x,), {}, 0.5, 0, smoothjax.Policy.uniform("mc", n=n))
+        sizes = [max(int(np.prod(node.shape)), 1) for node in nodes]
+        np.testing.assert_allclose(costs.table[:, mc, SAMPLE_COUNTS.index(n)],
+                                   [traced.get(i, 0.0) / size for i, size in enumerate(sizes)],
+                                   rtol=1e-12)
     # Genome pricing: a policy's cost is the base plus its nodes' entries.
     genome = np.zeros((len(nodes), 3), np.int32)
     genome[:, 0] = mc
