@@ -22,6 +22,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .._policy import FAMILIES
 from ._cost_model import CostModel
 from ._genetic import genome_key
 from ._pareto import frontier_indices
@@ -39,7 +40,7 @@ RETIME_NEIGHBOURS = 5
 @dataclasses.dataclass
 class FrontierTiming:
     """The outcome of `time_frontier`, per candidate: `seconds` (real where `measured`, else
-    the final model's prediction), and the programs timed in each round (`rounds`), their
+    the final model's prediction, neighbour-corrected), and the programs timed in each round (`rounds`), their
     indices and predicted seconds before they were timed (`timed`, `predicted`: one array per
     round) and the cost model refitted on every real time (`model`)."""
 
@@ -138,7 +139,6 @@ def with_known_times(genomes: np.ndarray, seconds: np.ndarray,
 
 def _genes(genomes: np.ndarray) -> np.ndarray:
     """Genes as they change a program: the count only where the family reads it."""
-    from .._policy import FAMILIES
     genomes = np.array(genomes, copy=True)
     counted = np.isin(genomes[..., 0], [FAMILIES.index("mc"), FAMILIES.index("quadrature")])
     genomes[..., 2] = np.where(counted, genomes[..., 2], 0)
