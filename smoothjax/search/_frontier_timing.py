@@ -46,10 +46,14 @@ class FrontierTiming:
 
     seconds: np.ndarray
     measured: np.ndarray
-    rounds: list[int]
     model: CostModel
     timed: list[np.ndarray] = dataclasses.field(default_factory=list)
     predicted: list[np.ndarray] = dataclasses.field(default_factory=list)
+
+    @property
+    def rounds(self) -> list[int]:
+        """The number of programs timed in each round."""
+        return [len(todo) for todo in self.timed]
 
     def frontier(self, errors: np.ndarray, step: float) -> np.ndarray:
         """Indices of the frontier of the measured candidates (no predicted time on it)."""
@@ -97,12 +101,9 @@ def time_frontier(
     extra = [np.asarray(g) for g in timed[0]], [float(s) for s in timed[1]]
     if extra[0]:
         model = model.refit(*extra)
-    seconds, measured = with_known_times(genomes, model.seconds(genomes),
+    seconds, measured = with_known_times(genomes, np.zeros(len(genomes)),
                                          (model.fit_genomes, model.fit_seconds))
-    if neighbours and measured.any():
-        seconds[~measured] *= _neighbour_ratio(model, genomes[~measured], genomes[measured],
-                                               seconds[measured], neighbours)
-    counts: list[int] = []
+    _predict_untimed(model, genomes, seconds, measured, neighbours)
     timed_rounds: list[np.ndarray] = []
     predicted: list[np.ndarray] = []
     for _ in range(rounds):
@@ -115,13 +116,19 @@ def time_frontier(
         predicted.append(seconds[todo].copy())
         times = [float(t) for t in time_many(batch)]
         seconds[todo], measured[todo] = times, True
-        counts.append(len(todo))
         model = model.refit(batch, times)
-        seconds[~measured] = model.seconds(genomes[~measured])
-        if neighbours:
-            seconds[~measured] *= _neighbour_ratio(model, genomes[~measured], genomes[measured],
-                                                   seconds[measured], neighbours)
-    return FrontierTiming(seconds, measured, counts, model, timed_rounds, predicted)
+        _predict_untimed(model, genomes, seconds, measured, neighbours)
+    return FrontierTiming(seconds, measured, model, timed_rounds, predicted)
+
+
+def _predict_untimed(model, genomes, seconds, measured, neighbours: int) -> None:
+    """Fill in the untimed candidates' `seconds`: the model's prediction, times the ratio of
+    their `neighbours` nearest timed programs where there are any."""
+    untimed = ~measured
+    seconds[untimed] = model.seconds(genomes[untimed])
+    if neighbours and measured.any():
+        seconds[untimed] *= _neighbour_ratio(model, genomes[untimed], genomes[measured],
+                                             seconds[measured], neighbours)
 
 
 def with_known_times(genomes: np.ndarray, seconds: np.ndarray,

@@ -25,6 +25,13 @@ from .._policy import CORRELATIONS, FAMILIES, Policy, write_json_atomic
 from . import _checkpoint
 from ._cost_model import CostModel, StaticTimer
 from ._evaluate import Loss, PopulationEvaluator, rmse, sampled_ground_truth
+from ._frontier_timing import (
+    RETIME_MARGIN,
+    RETIME_NEIGHBOURS,
+    RETIME_ROUNDS,
+    time_frontier,
+    with_known_times,
+)
 from ._genetic import (
     GeneticConfig,
     Operators,
@@ -33,13 +40,6 @@ from ._genetic import (
     initial_population,
     mixed_genomes,
     next_generation,
-)
-from ._frontier_timing import (
-    RETIME_MARGIN,
-    RETIME_NEIGHBOURS,
-    RETIME_ROUNDS,
-    time_frontier,
-    with_known_times,
 )
 from ._pareto import frontier_indices, pareto_ranks
 from ._progress import Progress
