@@ -1,10 +1,11 @@
 """Probe: how many programs the search's frontier timing spends for each margin, replayed from a
-finished `probe_search_time` run's caches.
+finished `probe_search_time` run's caches, or a benchmark run's (OUT its `--out` folder).
 
     python -m benchmarks.probe_search_time bricks_ripples /tmp/search-time
     python -m benchmarks.probe_frontier_timing bricks_ripples /tmp/search-time 14 --margins 0 0.1 0.2
+    python -m benchmarks.probe_frontier_timing bricks_ripples benchmarks/results/gabor-check 12
 
-STRIDE is the block stride that run printed. The search resumes from its checkpoint (finished:
+STRIDE is the block stride that run printed (a benchmark record's `search.block_stride`). The search resumes from its checkpoint (finished:
 no evaluation) and its validation takes its times from the timing cache, so the replay times
 nothing. Then for each MARGIN it runs the frontier timing (`time_frontier`) with a stand-in
 timer: a program's real time where the run measured it, else the cost model refitted on every
@@ -58,7 +59,7 @@ def main(argv=None):
     setup = _scene._search_setup(bench, ts, args.out / "cache", [], args.stride,
                                  compile_early=False)  # a finished search: nothing to evaluate
     timer, before = setup.timer, setup.timer.measured
-    result = run(setup, budget.search, checkpoint=args.out / "cache" / f"{args.scene}-ours.npz",
+    result = run(setup, budget.search, checkpoint=_checkpoint(args.out, args.scene),
                  validate=budget.validate, progress=False, retime=False)
     if timer.measured != before:
         raise SystemExit(f"{timer.measured - before} programs were not in the cache: is STRIDE "
@@ -92,6 +93,12 @@ def main(argv=None):
               f"{len(timing.rounds)} rounds {timing.rounds}; frontier {len(front)} points (relative "
               f"time, error): " + ", ".join(f"({timing.seconds[i] / model.plain_seconds:.2f}, "
                                            f"{errors[i]:.4f})" for i in front), flush=True)
+
+
+def _checkpoint(out: Path, scene: str) -> Path:
+    """The search's checkpoint: `probe_search_time`'s name for it, else the benchmark's."""
+    probe = out / "cache" / f"{scene}-ours.npz"
+    return probe if probe.exists() else out / "cache" / f"{scene}-480x320-ours.npz"
 
 
 def _print_detail(timing, genomes, errors, real, plain) -> None:

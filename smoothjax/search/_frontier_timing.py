@@ -32,8 +32,11 @@ RETIME_ROUNDS = 10
 
 #: The margin and neighbour count `run` gives `time_frontier` by default. Replayed on a
 #: bricks_ripples run (`probe_frontier_timing ... --margins 0 0.1 0.2 --neighbours 0 1 3 5`):
-#: 73 programs timed with neither, 28 with these (3 of them answered by the stand-in timer).
-RETIME_MARGIN = 0.1
+#: 73 programs timed with neither, 28 with margin 0.1 and 5 neighbours (3 of them answered by
+#: the stand-in timer). Replays of two benchmark runs at margin 0.1 and 0.2 (5 neighbours):
+#: 29 and 24 programs on bricks_ripples, 16 and 11 on bricks_bumps, the same frontiers but
+#: for programs of equal error timed within 2% of each other (README, "Where it still falls short").
+RETIME_MARGIN = 0.2
 RETIME_NEIGHBOURS = 5
 
 
