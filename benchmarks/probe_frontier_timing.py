@@ -5,9 +5,9 @@ finished `probe_search_time` run's caches, or a benchmark run's (OUT its `--out`
     python -m benchmarks.probe_frontier_timing bricks_ripples /tmp/search-time 14 --margins 0 0.1 0.2
     python -m benchmarks.probe_frontier_timing bricks_ripples benchmarks/results/gabor-check 12
 
-STRIDE is the block stride that run printed (a benchmark record's `search.block_stride`). The search resumes from its checkpoint (finished:
-no evaluation) and its validation takes its times from the timing cache, so the replay times
-nothing. Then for each MARGIN it runs the frontier timing (`time_frontier`) with a stand-in
+STRIDE is the block stride that run printed (a benchmark record's `search.block_stride`).
+The search resumes from its checkpoint (finished: no evaluation) and its validation takes its
+times from the timing cache, so the replay times nothing. Then for each MARGIN it runs the frontier timing (`time_frontier`) with a stand-in
 timer: a program's real time where the run measured it, else the cost model refitted on every
 real time of the run (so the counts are estimates where the stand-in answers). It prints the
 programs each margin times (and how many of them the stand-in timed), its rounds and its

@@ -116,9 +116,9 @@ def test_node_costs_per_node_and_family():
     summary = costs.summary()
     assert [r["primitive"] for r in summary] == [n.primitive for n in nodes]
     # Monte Carlo counts between 2 and 32 are interpolated (prices affine in n): as traced.
+    sizes = [max(int(np.prod(node.shape)), 1) for node in nodes]
     for n in (4, 8, 16):
         traced = _cost._traced_costs(fun, (x,), {}, 0.5, 0, smoothjax.Policy.uniform("mc", n=n))
-        sizes = [max(int(np.prod(node.shape)), 1) for node in nodes]
         np.testing.assert_allclose(costs.table[:, mc, SAMPLE_COUNTS.index(n)],
                                    [traced.get(i, 0.0) / size for i, size in enumerate(sizes)],
                                    rtol=1e-12)

@@ -43,9 +43,9 @@ RETIME_NEIGHBOURS = 5
 @dataclasses.dataclass
 class FrontierTiming:
     """The outcome of `time_frontier`, per candidate: `seconds` (real where `measured`, else
-    the final model's prediction, neighbour-corrected), and the programs timed in each round (`rounds`), their
-    indices and predicted seconds before they were timed (`timed`, `predicted`: one array per
-    round) and the cost model refitted on every real time (`model`)."""
+    the final model's prediction, neighbour-corrected); the programs timed in each round
+    (`rounds`), their indices and predicted seconds before they were timed (`timed`,
+    `predicted`: one array per round); and the cost model refitted on every real time (`model`)."""
 
     seconds: np.ndarray
     measured: np.ndarray
