@@ -38,7 +38,7 @@ from ._policy import (
     Gene,
     Policy,
 )
-from ._random import normals, seed_from_key
+from ._random import normals, normals_at, seed_from_key
 from ._registry import PrimitiveRule, control_handler, families_for, lookup, supported_primitives
 from ._values import Random, is_random, mean_of
 
@@ -491,10 +491,11 @@ def _count_branches(program_of_count: Sequence[int]) -> tuple[list[int], list[in
 
 #: The families a dynamic node traces once per count, in a switch, so that only the chosen
 #: count's work runs: quadrature (the Gauss-Hermite order of the count). Monte Carlo is traced
-#: once with the largest count and uses the first n slots: a branch per count cost more
-#: compilation than it saved (`benchmarks/probe_population.py` on fire_ripples, with another
-#: benchmark running beside it: the population program's first call took 183 s instead of
-#: 75 s, for 1.1 s instead of 1.9 s an evaluation).
+#: once, in the largest count's slots: a branch per count cost more compilation than it saved
+#: (`benchmarks/probe_population.py` on fire_ripples, with another benchmark running beside it:
+#: the population program's first call took 183 s instead of 75 s, for 1.1 s instead of 1.9 s
+#: an evaluation). With `Policy.count_loops` its draws, evaluations and moments loop over the
+#: first n slots only; otherwise all are computed and the first n used.
 COUNT_BRANCHES = {
     "quadrature": _count_branches(QUADRATURE_ORDER_FOR_COUNT),
 }
@@ -677,16 +678,19 @@ class Node:
         comes from a Monte Carlo node with the same count (connected nodes share samples), fresh
         draws from its fitted distribution otherwise. Freshness is True, False, or a traced
         flag (dynamic policies, whose draws are made inside a branch and not cached)."""
-        slots = self.slots
-        fresh = fresh_samples(self.interp.seed, value, slots, store=not self.dynamic)
+        slots, seed, count = self.slots, self.interp.seed, self.loop_count
         if value.samples is None or value.samples.shape[0] != slots:
-            return fresh, True
+            return fresh_samples(seed, value, slots, store=not self.dynamic, count=count), True
         if not self.dynamic and not isinstance(value.mc_n, jax.core.Tracer):
             if value.mc_n == self.n:
                 return value.samples, False
-            return fresh, True
+            return fresh_samples(seed, value, slots), True
         same = value.mc_n == self.n
-        return jnp.where(same, value.samples, fresh), ~same
+        # A real conditional under the population's lax.map: an individual whose input comes
+        # from its own Monte Carlo group does not pay for fresh draws.
+        samples = lax.cond(same, lambda: value.samples,
+                           lambda: fresh_samples(seed, value, slots, store=False, count=count))
+        return samples, ~same
 
     def sample_reduce(self, samples: Any) -> tuple[Any, Any]:
         """(mean, biased variance) over the first n sample slots.
@@ -696,11 +700,19 @@ class Node:
         that of the distribution conditioned on the domain. With no finite sample it is NaN."""
         if not jnp.issubdtype(samples.dtype, jnp.floating):
             samples = samples.astype(self.float_dtype)
+        if self.loop_count is not None:
+            return counted_moments(samples, self.loop_count)
         valid = jnp.isfinite(samples)
         if self.dynamic:
             shape = (MAX_SAMPLES,) + (1,) * (samples.ndim - 1)
             valid = valid & (jnp.arange(MAX_SAMPLES) < self.n).reshape(shape)
         return masked_moments(samples, valid)
+
+    @property
+    def loop_count(self) -> Any:
+        """The traced count a dynamic node's Monte Carlo work loops to (`Policy.count_loops`),
+        or None: every slot is computed (and the first n used)."""
+        return self.n if self.dynamic and self.interp.policy.count_loops else None
 
     # -- quadrature -------------------------------------------------------------------------
     @property
@@ -709,6 +721,19 @@ class Node:
         that of the count branch being traced (`COUNT_BRANCHES`)."""
         count = self._count if self._count is not None else self.gene.count
         return QUADRATURE_ORDER_FOR_COUNT[count]
+
+
+def slot_map(fn: Callable[[Any], Any], count: Any, slots: int, like: Any) -> Any:
+    """`fn(k)` for the slots k < `count` (a traced integer), stacked in `slots` slots, zeros in
+    the rest: a dynamic Monte Carlo node's draws and evaluations cost its count's slots, not the
+    largest count's. `like`: a pytree of arrays (or ShapeDtypeStructs) shaped as `fn(k)`."""
+    init = jax.tree.map(lambda a: jnp.zeros((slots,) + tuple(a.shape), a.dtype), like)
+
+    def body(k, buffers):
+        return jax.tree.map(lambda b, v: lax.dynamic_update_index_in_dim(b, v.astype(b.dtype), k, 0),
+                            buffers, fn(k))
+
+    return lax.fori_loop(0, count, body, init)
 
 
 def _sum_slots(x: Any) -> Any:
@@ -738,6 +763,29 @@ def masked_moments(
     return jnp.where(total > 0, mean, nan), jnp.where(total > 0, var, nan)
 
 
+def counted_moments(values: Any, count: Any) -> tuple[Any, Any]:
+    """`masked_moments` of the finite entries among the first `count` slots (a traced integer),
+    the work inside loops that stop there: a dynamic Monte Carlo node's moments cost its count's
+    slots. (Static programs keep `masked_moments`, whose smaller loops compile faster.)"""
+    def finite(k):
+        return jnp.isfinite(values[k])
+
+    def loop_sum(term):
+        return lax.fori_loop(1, count, lambda k, total: jax.tree.map(jnp.add, total, term(k)), term(0))
+
+    shift = jnp.where(finite(0), values[0], 0.0)
+
+    def dev(k):
+        return jnp.where(finite(k), values[k] - shift, 0.0)
+
+    total, dev_sum = loop_sum(lambda k: (finite(k).astype(values.dtype), dev(k)))
+    safe_total = jnp.where(total > 0, total, 1.0)
+    dev_mean = dev_sum / safe_total
+    var = loop_sum(lambda k: jnp.square(jnp.where(finite(k), dev(k) - dev_mean, 0.0))) / safe_total
+    nan = jnp.asarray(jnp.nan, values.dtype)
+    return jnp.where(total > 0, shift + dev_mean, nan), jnp.where(total > 0, var, nan)
+
+
 class _DerivedDraws:
     """Fresh draws of the outputs of a non-node equation, from its inputs' fresh draws."""
 
@@ -754,6 +802,10 @@ class _DerivedDraws:
         if store:
             self.cache[slots] = draws
         return draws
+
+    def slot(self, seed: Any, k: Any) -> list:
+        """Slot `k` of `draws`: the equation on slot k of its inputs' fresh draws."""
+        return bind(self.eqn, [fresh_slot(seed, v, k) if is_random(v) else v for v in self.invals])
 
 
 def per_slot(fn: Callable, *slots: Any) -> Any:
@@ -779,12 +831,18 @@ def ready_for_draws(value: Random) -> None:
                 ready_for_draws(v)
 
 
-def fresh_samples(seed: Any, value: Random, slots: int, store: bool = True) -> Any:
+def fresh_samples(seed: Any, value: Random, slots: int, store: bool = True,
+                  count: Any = None) -> Any:
     """`slots` independent draws from a random value's fitted distribution: a Gaussian for a real
     value, a Bernoulli for a boolean (counter-based, `_random`); the first n draws do not depend on
     how many slots there are, so the static and dynamic paths agree. `store`: keep the draws in
     the value's cache (not from inside a branch of a dynamic node, whose tracers must not leak
-    into another branch)."""
+    into another branch). `count`: draw only the first `count` slots (a traced integer; zeros
+    in the rest), one at a time, uncached."""
+    ready_for_draws(value)  # what the draws read is computed here, not inside their loop
+    if count is not None:
+        like = jax.ShapeDtypeStruct(value.shape, value.dtype)
+        return slot_map(lambda k: fresh_slot(seed, value, k), count, slots, like)
     cache_key = ("fresh", slots)
     if cache_key in value.cache:
         return value.cache[cache_key]
@@ -794,15 +852,25 @@ def fresh_samples(seed: Any, value: Random, slots: int, store: bool = True) -> A
         if store:
             value.cache[cache_key] = draws
         return draws
-    fdt = jnp.result_type(value.mean)
-    z = normals(seed, value.uid, slots, value.shape, fdt)
-    if value.is_bool:
-        p = value.mean
-        u = 0.5 * jax.scipy.special.erfc(-z / np.sqrt(2.0))
-        draws = (u < p).astype(value.dtype)
-    else:
-        mean, std = value.mean, value.std
-        draws = per_slot(lambda zk: (mean + std * zk).astype(value.dtype), z)
+    z = normals(seed, value.uid, slots, value.shape, jnp.result_type(value.mean))
+    draws = _from_normals(value, z) if value.is_bool else per_slot(lambda zk: _from_normals(value, zk), z)
     if store:
         value.cache[cache_key] = draws
     return draws
+
+
+def fresh_slot(seed: Any, value: Random, k: Any) -> Any:
+    """Slot `k` (a traced integer) of `fresh_samples(seed, value, slots)`."""
+    if "fresh_from" in value.cache:
+        derived, j = value.cache["fresh_from"]
+        return derived.slot(seed, k)[j]
+    return _from_normals(value, normals_at(seed, value.uid, k, value.shape, jnp.result_type(value.mean)))
+
+
+def _from_normals(value: Random, z: Any) -> Any:
+    """Draws of `value` from standard normals `z`: mean + std z, or for a boolean the Bernoulli
+    of its probability (the normal's CDF below it)."""
+    if value.is_bool:
+        u = 0.5 * jax.scipy.special.erfc(-z / np.sqrt(2.0))
+        return (u < value.mean).astype(value.dtype)
+    return (value.mean + value.std * z).astype(value.dtype)

@@ -111,6 +111,10 @@ class Policy:
     - `fingerprint`: a fingerprint of the program the policy was made for.
     - `families`: the families a dynamic genome may select (default all); the dynamic program
       computes only these.
+    - `count_loops`: a dynamic genome's Monte Carlo nodes loop over their count's sample slots
+      only, where by default they mask the largest count's: the population evaluator's choice
+      (a 2-sample node costs 2 slots, not 32), at the price of reverse-mode differentiation
+      (JAX cannot transpose a loop of traced length).
 
     !!! Example
         ```python
@@ -129,6 +133,7 @@ class Policy:
         uniform: tuple[int, int, int] | None = None,
         fingerprint: str | None = None,
         families: Sequence[str] = FAMILIES,
+        count_loops: bool = False,
     ):
         if (genome is None) == (uniform is None):
             raise ValueError("a Policy needs exactly one of `genome` or `uniform`")
@@ -149,6 +154,7 @@ class Policy:
         self.uniform_gene = tuple(int(v) for v in uniform) if uniform is not None else None
         self.fingerprint = fingerprint
         self.families = tuple(f for f in FAMILIES if f in families)
+        self.count_loops = bool(count_loops)
         self._row = (
             {path: i for i, path in enumerate(self.node_paths)} if self.node_paths else {}
         )
@@ -156,16 +162,17 @@ class Policy:
     # -- pytree -----------------------------------------------------------------------------
     def tree_flatten(self):
         children = (self.genome, self.rho, self.std_scale)
-        return children, (self.node_paths, self.uniform_gene, self.fingerprint, self.families)
+        return children, (self.node_paths, self.uniform_gene, self.fingerprint, self.families,
+                          self.count_loops)
 
     @classmethod
     def tree_unflatten(cls, aux, children):
-        node_paths, uniform, fingerprint, families = aux
+        node_paths, uniform, fingerprint, families, count_loops = aux
         genome, rho, std_scale = children
         obj = object.__new__(cls)
         obj.genome, obj.rho, obj.std_scale = genome, rho, std_scale
         obj.node_paths, obj.uniform_gene, obj.fingerprint = node_paths, uniform, fingerprint
-        obj.families = families
+        obj.families, obj.count_loops = families, count_loops
         obj._row = {path: i for i, path in enumerate(node_paths)} if node_paths else {}
         return obj
 
@@ -275,6 +282,7 @@ class Policy:
             "rho": self.rho,
             "std_scale": self.std_scale,
             "families": self.families,
+            "count_loops": self.count_loops,
         }
         fields.update(changes)
         return Policy(
@@ -284,6 +292,7 @@ class Policy:
             node_paths=self.node_paths,
             fingerprint=self.fingerprint,
             families=fields["families"],
+            count_loops=fields["count_loops"],
         )
 
     def restricted(self, families: Sequence[str]) -> "Policy":

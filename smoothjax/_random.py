@@ -43,8 +43,25 @@ def normals(seed: Any, uid: int, slots: int, shape: tuple[int, ...], dtype: Any)
         z = normals(seed_from_key(jax.random.PRNGKey(0)), 7, 8, (100,), jnp.float32)
         ```
     """
-    stream = lowbias32(seed + jnp.uint32(uid & 0xFFFFFFFF) * jnp.uint32(_GOLDEN))
     slot = jnp.arange(slots, dtype=jnp.uint32).reshape((slots,) + (1,) * len(shape))
+    return _normals(seed, uid, slot, shape, dtype)
+
+
+def normals_at(seed: Any, uid: int, slot: Any, shape: tuple[int, ...], dtype: Any) -> Any:
+    """Slot `slot` (a traced integer) of `normals(seed, uid, slots, shape, dtype)`, of shape
+    `shape`: the same numbers, drawn one slot at a time.
+
+    !!! Example
+        ```python
+        seed = seed_from_key(jax.random.PRNGKey(0))
+        z3 = normals_at(seed, 7, jnp.int32(3), (100,), jnp.float32)  # normals(seed, 7, 8, ...)[3]
+        ```
+    """
+    return _normals(seed, uid, jnp.asarray(slot).astype(jnp.uint32), shape, dtype)
+
+
+def _normals(seed: Any, uid: int, slot: Any, shape: tuple[int, ...], dtype: Any) -> Any:
+    stream = lowbias32(seed + jnp.uint32(uid & 0xFFFFFFFF) * jnp.uint32(_GOLDEN))
     size = int(np.prod(shape, dtype=np.int64)) if shape else 1
     index = jnp.arange(size, dtype=jnp.uint32).reshape(shape)
     bits = lowbias32(lowbias32(stream + slot * jnp.uint32(_MIX)) ^ index)

@@ -124,9 +124,40 @@ def test_static_and_dynamic_agree(scene_nodes, seed):
     policy = policy.with_std_scale(rng.uniform(0.5, 1.5, len(scene_nodes)).astype(np.float32))
     key = jax.random.PRNGKey(seed)
     static = jax.jit(lambda k, x, y: _moments(policy, k, x, y))(key, XS, YS)
-    dynamic = _dynamic_moments(policy, key, XS, YS)
-    for s, d in zip(jax.tree_util.tree_leaves(static), jax.tree_util.tree_leaves(dynamic)):
-        np.testing.assert_allclose(np.asarray(d), np.asarray(s), rtol=1e-6, atol=1e-6)
+    # Both dynamic programs: Monte Carlo masked to n of the largest count's slots, and looping
+    # over n slots (`count_loops`, the population evaluator's; sums in another order: 1e-5).
+    for count_loops, tol in ((False, 1e-6), (True, 1e-5)):
+        dynamic = _dynamic_moments(policy.replace(count_loops=count_loops), key, XS, YS)
+        for s, d in zip(jax.tree_util.tree_leaves(static), jax.tree_util.tree_leaves(dynamic)):
+            np.testing.assert_allclose(np.asarray(d), np.asarray(s), rtol=tol, atol=tol)
+
+
+def test_counter_based_draws_one_slot_at_a_time():
+    """`normals_at` (a dynamic Monte Carlo node's draws, slot by slot) gives the very numbers of
+    `normals`' slots."""
+    from smoothjax._random import normals, normals_at, seed_from_key
+
+    seed = seed_from_key(jax.random.PRNGKey(3))
+    every = normals(seed, 11, 32, (5, 7), jnp.float32)
+    one_by_one = jax.jit(jax.vmap(lambda k: normals_at(seed, 11, k, (5, 7), jnp.float32)))(jnp.arange(32))
+    np.testing.assert_array_equal(np.asarray(one_by_one), np.asarray(every))
+
+
+def test_dynamic_policy_differentiates():
+    """Reverse mode through a dynamic program with Monte Carlo nodes (the default, masked slots):
+    the gradient is the static program's."""
+    f = lambda x: jnp.sin(3.0 * x) * jnp.floor(x)  # noqa: E731
+    xs = jnp.linspace(-2.0, 2.0, 16)
+    node_list = smoothjax.nodes(f, xs, sigma=0.3)
+    genome = np.tile(np.asarray(smoothjax.Policy.preset("mc8").uniform_gene, np.int32), (len(node_list), 1))
+
+    def total(x, g):
+        policy = smoothjax.Policy.from_genome(node_list, g)
+        return jnp.sum(smoothjax.smooth(f, 0.3, policy=policy)(x))
+
+    dynamic = jax.jit(jax.grad(total))(xs, jnp.asarray(genome))  # genome traced: dynamic
+    static = jax.grad(total)(xs, genome)
+    np.testing.assert_allclose(np.asarray(dynamic), np.asarray(static), rtol=1e-5, atol=1e-6)
 
 
 def small_shader(x, y):

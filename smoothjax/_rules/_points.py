@@ -14,6 +14,7 @@ from typing import Any, Sequence
 import jax
 import jax.numpy as jnp
 
+from .._interpreter import slot_map
 from .._values import is_random
 
 _DOMAIN_LIMITED = {"sqrt", "rsqrt", "log", "log1p", "log2", "pow", "div", "acos", "asin", "atanh"}
@@ -47,19 +48,27 @@ def _reduce_to(valid, a):
     return jnp.all(valid, axis=axes) if axes else valid
 
 
-def evaluate_samples(node, invals: Sequence[Any], points: Sequence[Any], guard: Any = True):
+def evaluate_samples(node, invals: Sequence[Any], points: Sequence[Any], guard: Any = True,
+                     count: Any = None):
     """The primitive on Monte Carlo samples (a leading sample axis on the random inputs).
-    `guard`: whether any input holds fresh draws from a fitted Gaussian (a Python bool)."""
+    `guard`: whether any input holds fresh draws from a fitted Gaussian (a Python bool).
+    `count`: evaluate only the first `count` slots (a traced integer: a dynamic node's count),
+    zeros in the rest."""
     axes = [0 if is_random(v) else None for v in invals]
     args = [p if is_random(v) else v for v, p in zip(invals, points)]
-    if not (guard and domain_limited(node)):
-        return jax.vmap(lambda *xs: node.bind(*xs), in_axes=axes)(*args)
-
-    def one(*xs):
-        outs, _ = _guarded(node, invals, xs, _reduce_to)
-        return outs
-
-    return jax.vmap(one, in_axes=axes)(*args)
+    if guard and domain_limited(node):
+        def one(*xs):
+            outs, _ = _guarded(node, invals, xs, _reduce_to)
+            return outs
+    else:
+        def one(*xs):
+            return node.bind(*xs)
+    if count is None:
+        return jax.vmap(one, in_axes=axes)(*args)
+    slots = next(p.shape[0] for v, p in zip(invals, points) if is_random(v))
+    like = [jax.ShapeDtypeStruct(a.shape, a.dtype) for a in node.avals]
+    return slot_map(lambda k: one(*[a[k] if axis == 0 else a for a, axis in zip(args, axes)]),
+                    count, slots, like)
 
 
 def evaluate_points(node, invals: Sequence[Any], points: Sequence[Any]) -> tuple[list, Any]:

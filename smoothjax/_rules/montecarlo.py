@@ -24,7 +24,7 @@ def mc_rule(node, *invals, **params):
     points = [d[0] for d in drawn]
     fresh = any(d[1] is not False for d in drawn)
     _log_correlation(node, invals, points)
-    outs = evaluate_samples(node, invals, points, guard=fresh)
+    outs = evaluate_samples(node, invals, points, guard=fresh, count=node.loop_count)
     results = []
     for k, samples in enumerate(outs):
         mean, var = node.sample_reduce(samples)

@@ -4,7 +4,9 @@ The genome is a runtime argument of the dynamic smoothed program, so a populatio
 one compiled function: `lax.map` over the individuals (each node's family a real conditional, so
 only the chosen rules run), inside a `shard_map` that splits the population axis over
 `jax.devices()`. The training inputs and targets are runtime arguments too (as closure constants
-XLA would fold the exact parts of the program at compile time).
+XLA would fold the exact parts of the program at compile time). Monte Carlo nodes loop over
+their own count's sample slots (`Policy(count_loops=True)`): an individual pays for the samples
+it chose, not for the largest count's.
 """
 
 from __future__ import annotations
@@ -82,7 +84,8 @@ class PopulationEvaluator:
         paths = self.paths
 
         def one(genome, rho, args, target):
-            policy = Policy(genome, rho, node_paths=paths, fingerprint=None, families=families)
+            policy = Policy(genome, rho, node_paths=paths, fingerprint=None, families=families,
+                            count_loops=True)
             smoothed = _api.smooth(fun, sigma, argnums=argnums, policy=policy, key=key)
             return loss(smoothed(*args), target)
 
