@@ -49,7 +49,9 @@ _READS_RHO = tuple(FAMILIES.index(f) for f in ("gaussian", "box", "tent", "quadr
 # Dorn's mean of any arithmetic operation is the operation on the means.
 _LINEAR = ("add", "add_any", "sub")
 _GAUSSIAN_PRODUCT = tuple(FAMILIES.index(f) for f in ("gaussian", "box", "tent"))  # mean + cov
-_EXACT_MEAN = {FAMILIES.index(f): _LINEAR for f in ("gaussian", "box", "tent")} | {
+# So is a selection's: the case means weighted by the predicate's probability (its mean), the
+# case variances read for the output variance only (`_closed_forms.mixture`).
+_EXACT_MEAN = {FAMILIES.index(f): _LINEAR + ("select_n",) for f in ("gaussian", "box", "tent")} | {
     FAMILIES.index("dorn"): ("add", "add_any", "sub", "mul", "div")}
 _ZERO, _AFFINE = CORRELATION_INDEX["zero"], CORRELATION_INDEX["affine"]
 
@@ -74,20 +76,27 @@ def _subjaxprs(eqn: Any):
                 yield v
 
 
-def attribute(jaxpr: Any, owner: int | None, costs: dict, loops: int = 1) -> None:
+def attribute(jaxpr: Any, owner: int | None, costs: dict, loops: int = 1,
+              in_while: bool = False) -> None:
     """Add every equation's price to the node whose scope it is in: key `i` for node i's rule,
     `("lin", i)` for its linearisation (sub-jaxprs inherit the scope of the equation that calls
-    them); unscoped work goes to key None."""
+    them); unscoped work goes to key None. A scan's body counts once per step; a while loop's
+    trip count is not known when tracing, so its body counts once, and a node rule's share of
+    it goes to key `("while", i)` as well (`NodeCosts.looped`)."""
     for eqn in jaxpr.eqns:
         match = _SCOPE.search(str(eqn.source_info.name_stack))
         if match:
             node = int(match.group(2)) if match.group(1) == "node" else ("lin", int(match.group(2)))
         else:
             node = owner
-        costs[node] = costs.get(node, 0.0) + _price(eqn) * loops
-        inner_loops = loops * int(eqn.params.get("length", 1)) if eqn.primitive.name == "scan" else loops
+        price = _price(eqn) * loops
+        costs[node] = costs.get(node, 0.0) + price
+        if in_while and isinstance(node, int):
+            costs[("while", node)] = costs.get(("while", node), 0.0) + price
+        name = eqn.primitive.name
+        inner_loops = loops * int(eqn.params.get("length", 1)) if name == "scan" else loops
         for inner in _subjaxprs(eqn):
-            attribute(inner, node, costs, inner_loops)
+            attribute(inner, node, costs, inner_loops, in_while or name == "while")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,9 +106,11 @@ class NodeCosts:
     to a node costs what its fallback, the Gaussian rule, costs), plus the policy-independent
     work `base` (exact parts of the program, structural operations), and `lin[node]`: what
     carrying the node's linearisation costs (the unsmoothed value and its tangents, for the
-    affine correlations and the delta rule downstream; `linearisation`), and
+    affine correlations and the delta rule downstream; `linearisation`),
     `correlated[node, mode]`: what a correlation mode adds to the Gaussian rule of a binary
-    node (the table is traced with the zero mode, under which the rules skip the covariance).
+    node (the table is traced with the zero mode, under which the rules skip the covariance),
+    and `looped[node, family, count]`: the share of `table` inside while loops (`looped_ops`;
+    None where there is none).
 
     !!! Example
         ```python
@@ -113,6 +124,7 @@ class NodeCosts:
     nodes: tuple
     lin: np.ndarray | None = None
     correlated: np.ndarray | None = None
+    looped: np.ndarray | None = None
 
     def _effective(self, genome: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each node's family and price in a `(..., num_nodes, 3)` genome: a `delta` or `none`
@@ -182,6 +194,17 @@ class NodeCosts:
     def of(self, genome: Any) -> np.ndarray:
         """Total priced operations of each genome in a `(..., num_nodes, 3)` array."""
         return self.base + self._effective(np.asarray(genome))[1].sum(axis=-1)
+
+    def looped_ops(self, genome: Any) -> np.ndarray:
+        """Priced operations inside while loops of each genome's nodes, `(...,)`: counted once
+        in `of`, though they run once per trip, and the trip count (data-dependent: Gabor
+        noise's impulses per cell) is not known when tracing; the cost model fits them a slope
+        of their own. Zeros where no node's rule has a while loop."""
+        genome = np.asarray(genome)
+        if self.looped is None or not self.nodes:
+            return np.zeros(genome.shape[:-2])
+        family, _ = self._effective(genome)
+        return self.looped[np.arange(genome.shape[-2]), family, genome[..., 2]].sum(axis=-1)
 
     def by_family(self, genome: Any) -> np.ndarray:
         """Priced operations of each genome's nodes summed per family: `(..., len(FAMILIES))`
@@ -299,6 +322,33 @@ class NodeCosts:
         return rows
 
 
+#: The counts traced per family (indices into `SAMPLE_COUNTS`): the others are interpolated or
+#: equal to a traced one (`_fill_untraced`); a family not listed is traced at count 8 only.
+#: Monte Carlo is traced at the fewest and most samples: its prices are affine in n (arrays of
+#: n slots, loops of n - 1 trips).
+_TRACED_COUNTS = {"mc": (0, len(SAMPLE_COUNTS) - 1), "quadrature": (0, 2, 3)}
+
+
+def _fill_untraced(table: np.ndarray, node_list: Sequence) -> None:
+    """Complete a `[node, family, count]` table traced at `_TRACED_COUNTS`: Monte Carlo's counts
+    between the fewest and most samples interpolated, quadrature's untraced counts copied, and
+    the families that do not apply to a node given the Gaussian rule's prices (its fallback)."""
+    m = FAMILIES.index("mc")
+    fewest, most = SAMPLE_COUNTS[0], SAMPLE_COUNTS[-1]
+    for c, count in enumerate(SAMPLE_COUNTS[1:-1], 1):
+        w = (count - fewest) / (most - fewest)
+        table[:, m, c] = (1 - w) * table[:, m, 0] + w * table[:, m, -1]
+    # Quadrature count 1 (k = 3) equals count 0; count 4 (k = 7) equals count 3
+    # (QUADRATURE_ORDER_FOR_COUNT).
+    q = FAMILIES.index("quadrature")
+    table[:, q, 1], table[:, q, 4] = table[:, q, 0], table[:, q, 3]
+    g = FAMILIES.index("gaussian")
+    for node in node_list:
+        for f, family in enumerate(FAMILIES):
+            if family not in node.families:
+                table[node.index, f, :] = table[node.index, g, :]
+
+
 def node_costs(
     fun: Callable, *example_args: Any, sigma: Any, argnums: int | Sequence[int] = 0, **kwargs: Any
 ) -> NodeCosts:
@@ -317,37 +367,21 @@ def node_costs(
 
     node_list = _api.nodes(fun, *example_args, sigma=sigma, argnums=argnums, **kwargs)
     n = len(node_list)
-    table = np.zeros((n, len(FAMILIES), len(SAMPLE_COUNTS)))
+    # The operations of each node's rule, and their share inside while loops.
+    table, looped = (np.zeros((n, len(FAMILIES), len(SAMPLE_COUNTS))) for _ in range(2))
+    g = FAMILIES.index("gaussian")
     base_values = []
     sizes = np.array([max(int(np.prod(nd.shape)), 1) for nd in node_list], float)
-    # Monte Carlo is traced at the fewest and most samples only: its prices are affine in n
-    # (arrays of n slots, loops of n - 1 trips), so the counts between are interpolated.
-    counted = {"mc": (0, len(SAMPLE_COUNTS) - 1), "quadrature": (0, 2, 3)}
     for f, family in enumerate(FAMILIES):
-        for c in counted.get(family, (SAMPLE_COUNTS.index(8),)):
+        for c in _TRACED_COUNTS.get(family, (SAMPLE_COUNTS.index(8),)):
             policy = Policy.uniform(family, n=SAMPLE_COUNTS[c])
             costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy)
             base_values.append(costs.pop(None, 0.0))
-            column = np.array([costs.get(i, 0.0) for i in range(n)]) / sizes
-            if family in counted:
-                table[:, f, c] = column
-            else:
-                table[:, f, :] = column[:, None]
-    m = FAMILIES.index("mc")
-    fewest, most = SAMPLE_COUNTS[0], SAMPLE_COUNTS[-1]
-    for c, count in enumerate(SAMPLE_COUNTS[1:-1], 1):
-        w = (count - fewest) / (most - fewest)
-        table[:, m, c] = (1 - w) * table[:, m, 0] + w * table[:, m, -1]
-    # Counts that were not traced: quadrature count 1 (k = 3) equals count 0; count 4 (k = 7)
-    # equals count 3 (QUADRATURE_ORDER_FOR_COUNT).
-    q = FAMILIES.index("quadrature")
-    table[:, q, 1], table[:, q, 4] = table[:, q, 0], table[:, q, 3]
-    # Families that do not apply fall back to the Gaussian rule.
-    g = FAMILIES.index("gaussian")
-    for node in node_list:
-        for f, family in enumerate(FAMILIES):
-            if family not in node.families:
-                table[node.index, f, :] = table[node.index, g, :]
+            counts = [c] if family in _TRACED_COUNTS else slice(None)  # without counts: all
+            table[:, f, counts] = _per_node(costs, n, lambda i: i, sizes)[:, None]
+            looped[:, f, counts] = _per_node(costs, n, lambda i: ("while", i), sizes)[:, None]
+    for out in (table, looped):
+        _fill_untraced(out, node_list)
     # The Gaussian rule under the other correlation modes (a nonzero constant), and every
     # node's linearisation, read by an affine correlation everywhere.
     correlated = np.zeros((n, len(CORRELATIONS)))
@@ -357,12 +391,18 @@ def node_costs(
         policy = Policy.from_genome(node_list, np.tile(np.asarray(gene, np.int32), (n, 1)),
                                     rho=np.full(n, 0.5, np.float32))
         costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy)
-        rule = np.array([costs.get(i, 0.0) for i in range(n)]) / sizes
+        rule = _per_node(costs, n, lambda i: i, sizes)
         correlated[:, CORRELATION_INDEX[mode]] = np.maximum(rule - table[:, g, SAMPLE_COUNTS.index(8)], 0.0)
         if mode == "affine":
-            lin = np.array([costs.get(("lin", i), 0.0) for i in range(n)]) / sizes
+            lin = _per_node(costs, n, lambda i: ("lin", i), sizes)
     size0 = max(int(np.prod(node_list[0].shape)), 1) if node_list else 1
-    return NodeCosts(table, float(np.median(base_values)) / size0, tuple(node_list), lin, correlated)
+    return NodeCosts(table, float(np.median(base_values)) / size0, tuple(node_list), lin, correlated,
+                     looped if looped.any() else None)
+
+
+def _per_node(costs: dict, n: int, key: Callable[[int], Any], sizes: np.ndarray) -> np.ndarray:
+    """The `attribute` prices under `key(i)` for nodes 0..n-1, per element of each node's output."""
+    return np.array([costs.get(key(i), 0.0) for i in range(n)]) / sizes
 
 
 def _traced_costs(fun, args, kwargs, sigma, argnums, policy) -> dict:

@@ -426,6 +426,75 @@ def test_linearisation_and_correlation_are_priced():
     assert model.lin_slope == pytest.approx(7e-5, rel=1e-6)
 
 
+def test_while_loop_operations_are_priced_apart():
+    """A node whose plain evaluation runs a while loop (its trip count data-dependent): the
+    loop's operations, counted once in the table, are in `looped` too, for the rules that run
+    the plain function (Monte Carlo, n times), not for its closed-form rule; the cost model
+    fits them a slope of their own from timings that charge them, and a program without
+    loops has no loop term."""
+    import jax.numpy as jnp
+    from jax import lax
+
+    from smoothjax.search import CostModel
+
+    @smoothjax.custom_smooth
+    def halved(x):  # halve until below 1e-3: as many trips as the largest |x| needs
+        return lax.while_loop(lambda v: jnp.any(jnp.abs(v) > 1e-3), lambda v: v * 0.5, x)
+
+    @halved.defsmooth
+    def _(x):
+        return smoothjax.Moments(x.mean * 1e-3, x.var * 1e-6)
+
+    costs = smoothjax.node_costs(lambda x: jnp.sin(halved(x)), np.ones(8, np.float32), sigma=0.5)
+    fams = smoothjax.FAMILIES
+    mc, gaussian = fams.index("mc"), fams.index("gaussian")
+    assert [n.primitive for n in costs.nodes][1] == "sin"
+    assert costs.looped[1].max() == 0 and costs.looped[0, gaussian].max() == 0
+    assert 0 < costs.looped[0, mc, 0] < costs.looped[0, mc, -1] <= costs.table[0, mc, -1]
+    genomes = [uniform_genome(2, f) for f in ("gaussian", "box", "none", "delta")]
+    genomes += [uniform_genome(2, "mc", n) for n in (2, 8, 32)]
+    genomes += [_mixed(("mc", 4), ("gaussian", 0)), _mixed(("gaussian", 0), ("mc", 4)),
+                _mixed(("none", 0), ("mc", 2))]
+
+    def seconds(genome):
+        return float(1e-3 + 2e-5 * costs.by_family(genome).sum() + 9e-4 * costs.looped_ops(genome))
+
+    model = CostModel.fit(costs, 1e-3, genomes, [seconds(g) for g in genomes])
+    assert model.loop_slope == pytest.approx(9e-4, rel=1e-4)
+    probe = _mixed(("mc", 3), ("none", 0))
+    assert model.seconds(probe[None])[0] == pytest.approx(seconds(probe), rel=1e-4)
+    plain = smoothjax.node_costs(lambda x: jnp.sin(x) * x, np.ones(8, np.float32), sigma=0.5)
+    assert plain.looped is None and plain.looped_ops(uniform_genome(2, "mc", 32)) == 0
+
+
+def _mixed(*genes) -> np.ndarray:
+    """A genome of (family, count index) genes, correlation zero."""
+    return np.array([(smoothjax.FAMILIES.index(f), 0, c) for f, c in genes], np.int32)
+
+
+def test_a_selection_reads_its_cases_means_only():
+    """The Gaussian mean of a selection by a smoothed predicate mixes the cases' means (their
+    variances feed its own variance only), so under delta (whose selection falls back to the
+    Gaussian rule) no case's variance is read and the cases are priced as `none`; a Gaussian
+    sine of the selection reads its variance, and so the cases'."""
+    import jax.numpy as jnp
+
+    def select(x):
+        return jnp.where(x > 0, jnp.sin(x), jnp.cos(x))
+
+    none = smoothjax.FAMILIES.index("none")
+    costs = smoothjax.node_costs(select, np.ones(8, np.float32), sigma=0.5)
+    primitives = [n.primitive for n in costs.nodes]
+    cases = [primitives.index("sin"), primitives.index("cos")]
+    delta = uniform_genome(len(primitives), "delta")
+    assert not costs.variance_read(delta)[cases].any()
+    family, price = costs._effective(delta)
+    assert family[cases].tolist() == [none, none]
+    assert price[cases].tolist() == costs.table[cases, none, 0].tolist()
+    outer = smoothjax.node_costs(lambda x: jnp.sin(select(x)), np.ones(8, np.float32), sigma=0.5)
+    assert outer.variance_read(uniform_genome(len(outer.nodes), "gaussian"))[cases].all()
+
+
 def test_cost_model_fits_mc_boundaries():
     """Timings that charge each Monte Carlo boundary on top of the family slopes are fitted
     exactly once the calibration has mixed programs; the presets alone cannot tell the two

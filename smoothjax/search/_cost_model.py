@@ -278,25 +278,28 @@ class StaticTimer:
 
 def _regressors(costs: NodeCosts, genomes: Any) -> np.ndarray:
     """A genome's regressors: priced operations per family, then its Monte Carlo group
-    boundaries (`NodeCosts.mc_boundaries`) and its linearisation's priced operations
-    (`NodeCosts.linearisation`)."""
+    boundaries (`NodeCosts.mc_boundaries`), its linearisation's priced operations
+    (`NodeCosts.linearisation`) and its priced operations inside while loops
+    (`NodeCosts.looped_ops`)."""
     genomes = np.asarray(genomes)
     return np.concatenate([costs.by_family(genomes), costs.mc_boundaries(genomes),
-                           costs.linearisation(genomes)[..., None]], axis=-1)
+                           costs.linearisation(genomes)[..., None],
+                           costs.looped_ops(genomes)[..., None]], axis=-1)
 
 
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
     """Non-negative least squares of seconds on [1, every regressor some calibration genome
     has], in relative residuals (columns scaled to their largest value, so that the solver
     weighs them alike); families and a linearisation without operations in any calibration
-    genome get `fallback_slope` (priced operations like any others), absent boundaries 0. Returns
-    (intercept, family slopes, boundary slopes, linearisation slope), or (0, None, None, 0)
-    with fewer calibration points than unknowns."""
+    genome get `fallback_slope` (priced operations like any others), absent boundaries and
+    loops 0 (their operations are in the families' already, once). Returns (intercept, family
+    slopes, boundary slopes, linearisation slope, loop slope), or (0, None, None, 0, 0) with
+    fewer calibration points than unknowns."""
     x = _regressors(costs, np.stack(genomes))
     families = len(FAMILIES)
     active = [f for f in range(x.shape[1]) if np.any(x[:, f] > 0)]
     if len(genomes) < len(active) + 1:
-        return 0.0, None, None, 0.0
+        return 0.0, None, None, 0.0, 0.0
     design = np.column_stack([np.ones(len(genomes))] + [x[:, f] for f in active])
     scale = design.max(axis=0)
     # Relative residuals: the calibration spans no AA's time to a hundred times it, and what
@@ -304,18 +307,18 @@ def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
     seconds = np.asarray(seconds, float)
     weight = 1.0 / seconds
     coef = scipy.optimize.nnls(design / scale * weight[:, None], seconds * weight)[0] / scale
-    slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(x.shape[1] - families - 1),
-                             [fallback_slope]])
+    slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(2), [fallback_slope, 0.0]])
     slopes[active] = coef[1:]
-    return float(coef[0]), slopes[:families], slopes[families:-1], float(slopes[-1])
+    return (float(coef[0]), slopes[:families], slopes[families:families + 2], float(slopes[-2]),
+            float(slopes[-1]))
 
 
 @dataclasses.dataclass
 class CostModel:
     """seconds(genome) = intercept + sum over families f of slope_f * ops_f(genome) + the
     slopes of its Monte Carlo boundaries times their counts + a slope times its linearisation's
-    priced operations, fitted to real timings; ops_f are the priced operations of the genome's
-    nodes in family f.
+    priced operations + a slope times its priced operations inside while loops, fitted to real
+    timings; ops_f are the priced operations of the genome's nodes in family f.
 
     One slope per family corrects the operation prices family by family (a Monte Carlo sample
     and an erfc are not priced right relative to each other by any fixed table); a family the
@@ -328,13 +331,17 @@ class CostModel:
     value and tangents of every node upstream of it, which no uniform preset but delta's pays
     for, and delta's only where its variances are read (on zigzag, 23 gaussian nodes, most of
     them with affine correlations, and 2 none nodes ran at 4.9x no AA, all-gaussian without
-    correlation at 2.0x).
+    correlation at 2.0x). A while loop's body is priced once though it runs once per trip
+    (`NodeCosts.looped_ops`), so its operations get a slope of their own: the uniform presets
+    fit it, since each family puts a different share of the program in loops (on the Gabor
+    scenes, the noise's impulse loops: priced once, they are most of the time of every
+    program that samples the noise).
 
     - `costs`: the per-node, per-family operation table.
     - `intercept`, `slope`: the line through all calibration points (seconds against priced
-      operations); `family_slopes`, `boundary_slopes`, `lin_slope`, `family_intercept`: the
-      fit per family, boundary and linearisation (None: `slope` for every family and no
-      boundary or linearisation term).
+      operations); `family_slopes`, `boundary_slopes`, `lin_slope`, `loop_slope`,
+      `family_intercept`: the fit per family, boundary, linearisation and loop operations (None:
+      `slope` for every family and no boundary, linearisation or loop term).
     - `plain_seconds`: the no-antialiasing program's measured time (times are reported relative
       to it).
     - `fit_genomes`, `fit_seconds`: the calibration measurements.
@@ -357,11 +364,12 @@ class CostModel:
     family_intercept: float = 0.0
     boundary_slopes: np.ndarray | None = None
     lin_slope: float = 0.0
+    loop_slope: float = 0.0
 
     def seconds(self, genomes: Any) -> np.ndarray:
         if self.family_slopes is None:
             return np.maximum(self.intercept + self.slope * self.costs.of(genomes), 1e-6)
-        slopes = np.concatenate([self.family_slopes, self.boundary_slopes, [self.lin_slope]])
+        slopes = np.concatenate([self.family_slopes, self.boundary_slopes, [self.lin_slope, self.loop_slope]])
         return np.maximum(self.family_intercept + _regressors(self.costs, genomes) @ slopes, 1e-6)
 
     def relative(self, genomes: Any) -> np.ndarray:
@@ -383,10 +391,10 @@ class CostModel:
         slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
-        family_intercept, family_slopes, boundary_slopes, lin_slope = _fit_regressors(
+        family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope = _fit_regressors(
             costs, genomes, seconds, slope)
         return cls(costs, float(intercept), float(slope), plain_seconds, list(genomes), seconds,
-                   family_slopes, family_intercept, boundary_slopes, lin_slope)
+                   family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope)
 
     def refit(self, genomes: Sequence[np.ndarray], seconds: Sequence[float]) -> "CostModel":
         """The model fitted to its calibration plus more measured genomes (for example the
