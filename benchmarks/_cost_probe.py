@@ -200,7 +200,10 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         on_validation[f"{label}, leave one out"] = _leave_one_out(x, seconds, val)
     for label, predicted in on_validation.items():
         found[label] = spearman(predicted, seconds[val])
-        print(f"  {label:50s} Spearman {found[label]:.3f}")
+        # A fit's predictions are seconds: how far from the measured ones, too.
+        error = (f", median relative error {np.median(np.abs(predicted / seconds[val] - 1)):.3f}"
+                 if "priced operations" not in label else "")
+        print(f"  {label:50s} Spearman {found[label]:.3f}{error}")
     print(f"  fitted to the presets and {EXTRA} validation programs, on the other "
           f"{val.sum() - EXTRA} (mean of {SPLITS} random draws):")
     draws = {"per family, presets only": [], "per family": [], "per family + mc boundaries": [],

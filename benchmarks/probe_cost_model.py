@@ -4,7 +4,8 @@ Reads the timings the search measured (the timer's cache: the calibration preset
 validation's random individuals and the frontier) and the search's checkpoint, so it times
 nothing. The cache is keyed by the code, JAX and XLA flags that made the timings: give the
 commit of the run (its record's `made.commit`) and use the same JAX and flags. Prints the
-Spearman correlation with the measured times, on the validation individuals, of
+Spearman correlation with the measured times, on the validation individuals (and for the
+fitted models the median relative error of their predictions), of
 - the report's figure (the search's model);
 - this code's `CostModel` calibrated as the search calibrates it (the presets, the random
   mixed programs of `prepare` and the search's own individuals it refitted with, from its
