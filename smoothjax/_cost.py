@@ -200,18 +200,24 @@ class NodeCosts:
         in `of`, though they run once per trip, and the trip count (data-dependent: Gabor
         noise's impulses per cell) is not known when tracing; the cost model fits them a slope
         of their own. Zeros where no node's rule has a while loop."""
-        genome = np.asarray(genome)
-        if self.looped is None or not self.nodes:
-            return np.zeros(genome.shape[:-2])
-        family, _ = self._effective(genome)
-        return self.looped[np.arange(genome.shape[-2]), family, genome[..., 2]].sum(axis=-1)
+        return self.family_sums(genome)[1]
 
     def by_family(self, genome: Any) -> np.ndarray:
         """Priced operations of each genome's nodes summed per family: `(..., len(FAMILIES))`
         (the policy-independent `base` is not included)."""
-        family, price = self._effective(np.asarray(genome))
-        return np.stack([np.where(family == f, price, 0.0).sum(axis=-1)
-                         for f in range(len(FAMILIES))], axis=-1)
+        return self.family_sums(genome)[0]
+
+    def family_sums(self, genome: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(`by_family`, `looped_ops`) of each genome from one pass over its nodes' effective
+        families (the cost model reads both for every individual it predicts)."""
+        genome = np.asarray(genome)
+        family, price = self._effective(genome)
+        per_family = np.stack([np.where(family == f, price, 0.0).sum(axis=-1)
+                               for f in range(len(FAMILIES))], axis=-1)
+        if self.looped is None or not self.nodes:
+            return per_family, np.zeros(genome.shape[:-2])
+        looped = self.looped[np.arange(genome.shape[-2]), family, genome[..., 2]].sum(axis=-1)
+        return per_family, looped
 
     @functools.cached_property
     def _consumers(self) -> dict[int, list[int]]:

@@ -282,9 +282,9 @@ def _regressors(costs: NodeCosts, genomes: Any) -> np.ndarray:
     (`NodeCosts.linearisation`) and its priced operations inside while loops
     (`NodeCosts.looped_ops`)."""
     genomes = np.asarray(genomes)
-    return np.concatenate([costs.by_family(genomes), costs.mc_boundaries(genomes),
-                           costs.linearisation(genomes)[..., None],
-                           costs.looped_ops(genomes)[..., None]], axis=-1)
+    by_family, looped = costs.family_sums(genomes)
+    return np.concatenate([by_family, costs.mc_boundaries(genomes),
+                           costs.linearisation(genomes)[..., None], looped[..., None]], axis=-1)
 
 
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
@@ -369,7 +369,8 @@ class CostModel:
     def seconds(self, genomes: Any) -> np.ndarray:
         if self.family_slopes is None:
             return np.maximum(self.intercept + self.slope * self.costs.of(genomes), 1e-6)
-        slopes = np.concatenate([self.family_slopes, self.boundary_slopes, [self.lin_slope, self.loop_slope]])
+        slopes = np.concatenate([self.family_slopes, self.boundary_slopes,
+                                 [self.lin_slope, self.loop_slope]])
         return np.maximum(self.family_intercept + _regressors(self.costs, genomes) @ slopes, 1e-6)
 
     def relative(self, genomes: Any) -> np.ndarray:
