@@ -81,6 +81,25 @@ def test_quadrature_is_exact_for_polynomials_of_degree_2k_minus_1():
         np.testing.assert_allclose([mean, var], [-0.75, 2.25 * 0.25 + 0.25 * 0.09 + 0.09 * 0.25], rtol=1e-12)
 
 
+def test_quadrature_overflow_is_inf_not_nan():
+    """Where Gauss-Hermite nodes overflow, the sum does: inf, never NaN. (Found on bricks_ripples:
+    a 25th power whose input's variance had overflowed made the pixels NaN.)"""
+    f32 = jnp.float32
+    # Every node of x**25 at mean 64, sd 119 but the central one overflows (64**25 > 3.4e38).
+    mean, var = moments(lambda x: x**25, 119.0, "quadrature5", f32(64.0))
+    assert float(mean) == np.inf and float(var) == np.inf
+    # Its own nodes finite, x**25 at mean 4.9, sd 9.2 has a variance that overflows float32;
+    # the product with an independent y is its mean times y's, with variance inf.
+    z, w = np.polynomial.hermite_e.hermegauss(5)
+    ref = float(np.sum(w * (4.9 + 9.2 * z) ** 25) / np.sqrt(2 * np.pi)) * 0.8
+    mean, var = moments(lambda x, y: x**25 * y, (9.2, 0.4), "quadrature5", f32(4.9), f32(0.8),
+                        argnums=(0, 1))
+    assert abs(float(mean) / ref - 1.0) < 1e-4 and float(var) == np.inf
+    # Overflowing symmetric nodes cancel: sinh's mean at 0 stays 0.
+    mean, var = moments(jnp.sinh, 1e3, "quadrature5", f32(0.0))
+    assert float(mean) == 0.0 and float(var) == np.inf
+
+
 def test_dorn_sigma_rules():
     """D3: x**2 gives mu**2 + sigma**2 and passes sigma through; + and - add sigmas; the
     product of two random values multiplies them."""

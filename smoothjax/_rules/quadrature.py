@@ -5,6 +5,8 @@ of Monte Carlo noise."""
 
 from __future__ import annotations
 
+import functools
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -31,13 +33,13 @@ def _moments(node, invals, k):
     first = invals[real[0]]
     z1 = jnp.asarray(points[0][:, 0], fdt)
     m1, s1 = first.mean, first.std
-    args[real[0]] = per_slot(lambda zk: m1 + s1 * zk, z1)
+    args[real[0]] = per_slot(lambda zk: _node_point(m1, s1, zk), z1)
     if len(real) == 2:
         second = invals[real[1]]
         rho = jnp.asarray(node.rho(first, second), fdt)
         z2 = jnp.asarray(points[1][:, 0], fdt)
         m2, s2, c = second.mean, second.std, safe_sqrt(1.0 - rho**2)
-        args[real[1]] = per_slot(lambda ak, bk: m2 + s2 * (ak * rho + bk * c), z1, z2)
+        args[real[1]] = per_slot(lambda ak, bk: _node_point(m2, s2, ak * rho + bk * c), z1, z2)
     outs, valid = evaluate_points(node, invals, args)
     values = outs[0].astype(fdt)
     wr = jnp.broadcast_to(weights.reshape((-1,) + (1,) * (values.ndim - 1)), values.shape)
@@ -45,7 +47,31 @@ def _moments(node, invals, k):
     keep = jnp.isfinite(values) if valid is None else valid & jnp.isfinite(values)
     # Deviations from the central node (z = 0): the extreme nodes' values can be further apart
     # than the dtype's range (a product at 1e30 * 1.7e8 in float32) where each is representable.
-    return masked_moments(values, keep, wr, shift_index=values.shape[0] // 2)
+    center = values.shape[0] // 2
+    mean, var = masked_moments(values, keep, wr, shift_index=center)
+    return _with_overflow(mean, var, values, wr, valid, [invals[i].var for i in real])
+
+
+def _with_overflow(mean, var, values, weights, valid, input_vars):
+    """Overflow is not a point outside the domain: where a node's value overflows (x**25 at a
+    node past 34 in float32) or an input's variance did (its outer nodes are at +-inf), `keep`
+    leaves those nodes out, but the sum they belong to overflows. The variance is then inf, and
+    the mean +-inf with the sign of the overflowing nodes' signed weights, unless they cancel
+    (symmetric nodes at +-inf), where the other nodes' mean stands."""
+    over = jnp.isinf(values) if valid is None else valid & jnp.isinf(values)
+    signed = jnp.sum(jnp.where(over, weights * jnp.sign(values), 0.0), axis=0)
+    # Symmetric nodes' weights agree to rounding only.
+    one_sided = jnp.abs(signed) > 1e-3 * jnp.sum(jnp.where(over, weights, 0.0), axis=0)
+    overflowed = functools.reduce(
+        jnp.logical_or, [jnp.isinf(v) for v in input_vars] + [jnp.any(over, axis=0)])
+    inf = jnp.asarray(jnp.inf, mean.dtype)
+    return jnp.where(one_sided, jnp.sign(signed) * inf, mean), jnp.where(overflowed, inf, var)
+
+
+def _node_point(mean, std, offset):
+    """mean + std * offset, exactly the mean at a zero offset (the central node) even where the
+    std has overflowed to inf (inf * 0 would make it NaN)."""
+    return mean + jnp.where(offset == 0, 0.0, std * offset).astype(mean.dtype)
 
 
 def quadrature_rule(node, *invals, **params):
