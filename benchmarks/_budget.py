@@ -26,8 +26,9 @@ class Budget:
       Nelder-Mead steps at most.
     - `denoise`: Monte Carlo frontier points given denoised variants (D11) at strengths
       `denoise_hs`.
-    - `calibration`: the uniform programs timed to fit the cost model (None: every family and
-      MSAA 2 to 32); `mixed_calibration`: random mixed programs timed with them.
+    - `calibration`: the labels of the uniform programs timed to fit the cost model (None:
+      every family, MSAA 2 to 32 and "gaussian-affine", `calibration_presets`);
+      `mixed_calibration`: random mixed programs timed with them.
     - `timing_runs`: timed runs per program (median, D13).
     - `search_frame_ms`, `strided_frame_ms`: a scene whose no-AA frame takes longer than
       `search_frame_ms` has its search time programs on every k-th block of the frame's rows,
@@ -73,7 +74,7 @@ BUDGETS = {
         training_points=2000, validate=10, adjust=2, adjust_steps=60, denoise=1,
         denoise_hs=(10.0,),
         calibration=("gaussian", "box", "tent", "delta", "none", "dorn", "quadrature", "msaa2",
-                     "msaa8", "msaa32"),
+                     "msaa8", "msaa32", "gaussian-affine"),
         mixed_calibration=4,
     ),
     "paper": Budget(

@@ -17,7 +17,7 @@ from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
 from smoothjax.search._cost_model import _regressors, source_fingerprint
-from smoothjax.search._genetic import Operators, initial_guesses, mixed_genomes
+from smoothjax.search._genetic import Operators, calibration_presets, mixed_genomes
 from smoothjax.search._search import MIXED_CALIBRATION_SEED
 
 from ._scene import KEY, SIGMA_PX
@@ -55,7 +55,7 @@ def _measured(name, width, height, out, budget, source):
                          "and the same JAX and XLA flags")
     checkpoint = np.load(out / "cache" / f"{name}-{width}x{height}-ours.npz")
     evaluated = np.asarray(checkpoint["genomes"], np.int32)
-    guesses, _, _ = initial_guesses(len(nodes), budget.search)
+    guesses = calibration_presets(len(nodes), budget.search.families, budget.calibration)
     # The random mixed programs the search calibrated on with the presets (`prepare`), and the
     # individuals it refitted its model with (`bred_calibration`; older searches had none).
     ops = Operators(nodes, GeneticConfig(families=FAMILIES))

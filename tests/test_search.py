@@ -467,6 +467,27 @@ def test_while_loop_operations_are_priced_apart():
     assert plain.looped is None and plain.looped_ops(uniform_genome(2, "mc", 32)) == 0
 
 
+def test_calibration_presets_carry_a_linearisation():
+    """The calibration's uniform presets: every family's, MSAA 2 to 32, and the Gaussian rules
+    with affine correlations, the one program that carries the linearisation everywhere, so
+    that the cost model can fit its slope; a list of labels keeps only those."""
+    import jax.numpy as jnp
+
+    from smoothjax.search._genetic import LINEARISATION_PRESET, calibration_presets, initial_guesses
+
+    f = lambda x: jnp.sin(x) * jnp.cos(x) + x * x  # noqa: E731
+    costs = smoothjax.node_costs(f, np.linspace(0.0, 1.0, 8, dtype=np.float32), sigma=0.5)
+    n = len(costs.nodes)
+    guesses, _, _ = initial_guesses(n, GeneticConfig())
+    presets = calibration_presets(n, smoothjax.FAMILIES)
+    assert len(presets) == len(guesses) + 1
+    carried = [float(costs.linearisation(g)) for g in presets]
+    assert carried[-1] > 0 and max(carried[:-1]) < carried[-1]
+    assert [costs.linearisation(g) for g in calibration_presets(n, smoothjax.FAMILIES, ("gaussian",))] == [0]
+    assert len(calibration_presets(n, smoothjax.FAMILIES, (LINEARISATION_PRESET,))) == 1
+    assert len(calibration_presets(n, ("none", "dorn"))) == 2  # no Gaussian rules: none added
+
+
 def _mixed(*genes) -> np.ndarray:
     """A genome of (family, count index) genes, correlation zero."""
     return np.array([(smoothjax.FAMILIES.index(f), 0, c) for f, c in genes], np.int32)

@@ -107,6 +107,32 @@ def initial_guesses(num_nodes: int, config: GeneticConfig) -> tuple[list[np.ndar
     return genomes, labels, weights
 
 
+#: The label of the calibration program with an affine correlation on every node (Gaussian
+#: rules): the one that carries the linearisation everywhere (`NodeCosts.linearisation`).
+LINEARISATION_PRESET = "gaussian-affine"
+
+
+def calibration_presets(num_nodes: int, families: Sequence[str],
+                        labels: Sequence[str] | None = None) -> list[np.ndarray]:
+    """The uniform programs timed to fit the cost model: the initial guesses (each family,
+    MSAA 2 to 32) and, where the Gaussian rules are allowed, `LINEARISATION_PRESET`: no family
+    preset carries a linearisation, and a few mixed programs do not tell its slope from the
+    rest (on bricks_bumps it was fitted 0, and a program whose affine correlation reads the
+    Gabor noise's tangents, 3.5x no AA, was predicted at 1.2x). `labels`: only those (None:
+    all).
+
+    !!! Example
+        ```python
+        presets = calibration_presets(5, FAMILIES, labels=("gaussian", "gaussian-affine"))
+        ```
+    """
+    genomes, names, _ = initial_guesses(num_nodes, GeneticConfig(families=tuple(families)))
+    if "gaussian" in families:
+        genomes.append(uniform_genome(num_nodes, "gaussian", correlation="affine"))
+        names.append(LINEARISATION_PRESET)
+    return [g for g, name in zip(genomes, names) if labels is None or name in labels]
+
+
 class Operators:
     """Crossover and mutation for one program's nodes."""
 

@@ -35,6 +35,7 @@ from ._frontier_timing import (
 from ._genetic import (
     GeneticConfig,
     Operators,
+    calibration_presets,
     genome_key,
     initial_guesses,
     initial_population,
@@ -161,8 +162,8 @@ def prepare(
     - `cache_dir`: where measured timings are cached (JSON).
     - `calibrate_rho`: estimate the constant correlations (D4) from jittered training inputs.
     - `devices`: the devices to shard populations over (default all).
-    - `calibration`: the uniform presets timed to fit the cost model (default every allowed
-      family and MSAA 2 to 32).
+    - `calibration`: the labels of the uniform presets timed to fit the cost model (default
+      every allowed family, MSAA 2 to 32 and "gaussian-affine"; `calibration_presets`).
     - `mixed_calibration`: how many random mixed programs (a random gene on every node) are
       timed with them, so that the model can price what mixing costs (`CostModel`).
     - `timing_runs`: timed runs per program (median).
@@ -215,11 +216,10 @@ def prepare(
     if compile_early:  # the search's first minute on a big scene, beside the calibration's
         timer.time_after(evaluator.compile_in_background(guesses[0]))
     costs = node_costs(fun, *(_head(a, 64) for a in time_args), sigma=sigma, argnums=argnums)
-    if calibration is not None:
-        guesses = [g for g, label in zip(guesses, labels) if label in calibration]
+    presets = calibration_presets(len(nodes), families, calibration)
     mixed = mixed_genomes(Operators(nodes, GeneticConfig(families=families)), mixed_calibration,
                           np.random.default_rng(MIXED_CALIBRATION_SEED))
-    model = CostModel.calibrate(costs, timer, guesses + mixed)
+    model = CostModel.calibrate(costs, timer, presets + mixed)
     return Setup(
         fun, sigma, argnums, nodes, rho, evaluator, timer, model, families, key, train_args,
         target, loss, devices, time.perf_counter() - start,
