@@ -136,15 +136,17 @@ def _attributed(jaxpr):
     return priced
 
 
-def _list_programs(costs, plain, rows) -> None:
+def _list_programs(costs, plain, rows, model) -> None:
     """Every timed program, fastest first: its group, time and priced operations relative to no
-    AA's (the table's price of the all-`none` program) and its nodes per family."""
+    AA's (the table's price of the all-`none` program), the time `model` predicts (None: not
+    shown) and its nodes per family."""
     plain_ops = costs.of(np.full_like(rows[0][1], [FAMILIES.index("none"), 0, 0]))
-    print("  group        time  priced ops  families (nodes)")
+    print("  group        time  priced ops" + ("  predicted" if model else "") + "  families (nodes)")
     for group, genome, seconds in sorted(rows, key=lambda r: r[2]):
         counts = np.bincount(genome[:, 0], minlength=len(FAMILIES))
         families = " ".join(f"{f} {c}" for f, c in zip(FAMILIES, counts) if c)
-        print(f"  {group:11s} {seconds / plain:6.2f}x {costs.of(genome) / plain_ops:9.2f}x  {families}")
+        predicted = f" {model.seconds(genome[None])[0] / plain:9.2f}x" if model else ""
+        print(f"  {group:11s} {seconds / plain:6.2f}x {costs.of(genome) / plain_ops:9.2f}x{predicted}  {families}")
 
 
 def report(name: str, out, budget, trace: bool, source: str | None,
@@ -152,12 +154,17 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     """Print (and return) the Spearman correlations of the module docstring of
     `probe_cost_model` (with `programs`, first the list of timed programs)."""
     scene, head, costs, plain, rows = _measured(name, 480, 320, out, budget, source)
-    if programs:
-        _list_programs(costs, plain, rows)
     groups = np.array([r[0] for r in rows])
     genomes = np.stack([r[1] for r in rows])
     seconds = np.array([r[2] for r in rows])
     cal, val, mixed, bred = (groups == g for g in ("calibration", "validation", "mixed", "bred"))
+    searched = cal | mixed | bred
+    # This code's model calibrated as the search calibrates it (presets, mixed and bred
+    # programs), where the search timed mixed programs.
+    model = (CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]))
+             if mixed.any() or bred.any() else None)
+    if programs:
+        _list_programs(costs, plain, rows, model)
     print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {bred.sum()} bred, {val.sum()} "
           f"validation and {(~cal & ~val & ~mixed & ~bred).sum()} other timed programs; validation times "
           f"{seconds[val].min() / plain:.1f}x-{seconds[val].max() / plain:.1f}x no AA")
@@ -168,9 +175,7 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         found[label] = json.loads(record.read_text())["search"]["cost_model"]["spearman"]
         print(f"  {label:50s} Spearman {found[label]:.3f}")
     on_validation = {"priced operations, table": costs.of(genomes[val])}
-    if mixed.any() or bred.any():  # what the search's validation measures, for this code's model
-        searched = cal | mixed | bred
-        model = CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]))
+    if model is not None:  # what the search's validation measures, for this code's model
         on_validation["this code's CostModel, calibrated as the search is"] = model.seconds(genomes[val])
         # Its regressors on the same calibration, in absolute and in relative residuals (the
         # model weighs them relatively since commit 43f9de1).

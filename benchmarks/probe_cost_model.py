@@ -18,8 +18,9 @@ fitted models the median relative error of their predictions), of
   and to every other timed program (leave one out);
 - fits to the presets plus 6 of the validation programs, on the other 24 (what calibrating on
   a few mixed programs, `prepare(mixed_calibration=6)`, is expected to give).
-With `--programs`, first every timed program: time and priced operations relative to no AA's
-and its nodes per family.
+With `--programs`, first every timed program: time, priced operations and (where the search
+timed mixed programs) this code's model's prediction relative to no AA's, and its nodes per
+family.
 
     python -m benchmarks.probe_cost_model checkerboard_bumps --commit 846d70b
     python -m benchmarks.probe_cost_model all --commit 098e3d8   # every scene, then the means
