@@ -25,7 +25,7 @@ def _measure(name: str, stride: int) -> dict:
     import smoothjax
     from smoothjax.render import SIGMA_PX, pixel_grid, render_planar, time_render
     from smoothjax.scenes import get_scene
-    from smoothjax.search._genetic import uniform_genome
+    from smoothjax.search._genetic import LINEARISATION_PRESET, calibration_presets
 
     scene = get_scene(name, width=480, height=320)
     gx, gy = pixel_grid(480, 320)
@@ -35,10 +35,12 @@ def _measure(name: str, stride: int) -> dict:
     def frame(fn):
         return lambda: render_planar(fn, 480, 320, block_stride=stride)
 
+    # the calibration's own two programs, so that the probe times what the search timed
+    presets = calibration_presets(len(nodes), smoothjax.FAMILIES,
+                                  labels=("gaussian", LINEARISATION_PRESET))
     ratios = {}
-    for correlation in ("zero", "affine"):
-        policy = smoothjax.Policy.from_genome(
-            nodes, uniform_genome(len(nodes), "gaussian", correlation=correlation))
+    for correlation, genome in zip(("zero", "affine"), presets):
+        policy = smoothjax.Policy.from_genome(nodes, genome)
         fn = smoothjax.smooth(scene.fn, (SIGMA_PX, SIGMA_PX), argnums=(0, 1), policy=policy,
                               key=jax.random.PRNGKey(0))
         timing = time_render(frame(fn), label=correlation, baseline=frame(scene.fn))
