@@ -27,6 +27,7 @@ from smoothjax.render import (
     training_set,
     write_exr,
 )
+from smoothjax._files import write_json_atomic
 from smoothjax.scenes import get_scene
 from smoothjax.search import SearchInterrupted, clipped_rmse, prepare, run
 
@@ -43,6 +44,11 @@ from ._compare import (
 
 MSAA_COUNTS = (2, 4, 8, 16, 32)
 KEY = jax.random.PRNGKey(0)
+#: How much faster than XLA:CPU's fusion emitters its loop emitters must run a scene's uniform
+#: Gaussian program for the search's programs to be compiled with them: the fusion emitters
+#: win on every other scene, Monte Carlo programs included, so the loop emitters must win
+#: clearly (checkerboard_bumps: 6x; `python -m benchmarks.probe_emitters`).
+LOOP_EMITTER_MARGIN = 2.0
 
 
 @dataclasses.dataclass
@@ -62,6 +68,19 @@ class Variant:
     @property
     def point(self) -> tuple[float, float]:
         return (self.relative_time, self.error)
+
+
+def chosen_emitters(ratios: dict[str, float]) -> str:
+    """"loop" where the loop emitters ran the Gaussian program `LOOP_EMITTER_MARGIN` times
+    faster than the fusion emitters (`ratios`: each one's time relative to no AA; no "loop":
+    this XLA lacks the option), else "fusion".
+
+    !!! Example
+        ```python
+        chosen_emitters({"fusion": 17.9, "loop": 6.2})  # 'loop'
+        ```
+    """
+    return "loop" if ratios["fusion"] > LOOP_EMITTER_MARGIN * ratios.get("loop", float("inf")) else "fusion"
 
 
 def program_key(policy: smoothjax.Policy) -> str:
@@ -95,12 +114,46 @@ class SceneBench:
         # ours and of Dorn-only, an MSAA guess on ours) must not be told apart by timing noise.
         self._by_policy: dict[str, tuple[np.ndarray, float, float]] = {}
         self.timer = None  # the search's StaticTimer, once prepared (its programs are reused)
+        # XLA options of the search's programs (ours and Dorn-only's; `choose_emitters`); no AA
+        # and MSAA keep XLA's defaults
+        self.search_options: dict[str, Any] = {}
 
-    def frame(self, fn: Callable, samples: int = 1, block_stride: int = 1) -> Callable[[], Any]:
+    def frame(self, fn: Callable, samples: int = 1, block_stride: int = 1,
+              options: dict[str, Any] | None = None) -> Callable[[], Any]:
         w, h = self.width, self.height
         sigma = SIGMA_PX if samples > 1 else 0.0
         return lambda: render_planar(fn, w, h, samples=samples, sigma=sigma,
-                                     block_stride=block_stride)
+                                     block_stride=block_stride, compiler_options=options)
+
+    def search_frame(self, fn: Callable, block_stride: int = 1) -> Callable[[], Any]:
+        """`frame` of a program of the search (compiled with `search_options`)."""
+        return self.frame(fn, block_stride=block_stride, options=self.search_options)
+
+    def choose_emitters(self, stride: int, cache: Path) -> dict[str, Any]:
+        """Time the uniform Gaussian program compiled with XLA:CPU's fusion emitters (its
+        default) and with its loop emitters, relative to no AA, on the search's frame; the
+        search's programs use the loop emitters where they run it `LOOP_EMITTER_MARGIN` times
+        faster. Cached in `cache` (a resumed run keeps its choice). Returns the record."""
+        path = cache / f"{self.name}-{self.width}x{self.height}-stride{stride}-emitters.json"
+        if path.exists():
+            with open(path) as f:
+                record = json.load(f)
+        else:
+            start = time.perf_counter()
+            program = smoothjax.smooth(self.fn, SIGMA_PX, argnums=(0, 1), policy="gaussian", key=KEY)
+            plain = self.frame(self.fn, block_stride=stride)
+            ratios = {}
+            for label, options in (("fusion", None), ("loop", smoothjax.LOOP_EMITTERS)):
+                if options and not smoothjax.compiler_options_supported(options):
+                    continue  # a JAX whose XLA lacks the option: its default only
+                call = self.frame(program, block_stride=stride, options=options)
+                ratios[label] = float(time_render(call, label=label, baseline=plain,
+                                                  runs=self.budget.timing_runs).ratio)
+            record = {"gaussian_relative_time": ratios, "chosen": chosen_emitters(ratios),
+                      "seconds": time.perf_counter() - start}
+            write_json_atomic(path, record)
+        self.search_options = dict(smoothjax.LOOP_EMITTERS) if record["chosen"] == "loop" else {}
+        return record
 
     def timed(self, call: Callable[[], Any], label: str) -> tuple[np.ndarray, float, float]:
         timing = time_render(call, label=label, runs=self.budget.timing_runs,
@@ -153,18 +206,21 @@ def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], s
     train = (jnp.asarray(ts.x), jnp.asarray(ts.y), jnp.asarray(ts.t))
     target = tuple(jnp.asarray(ts.ground_truth[:, c]) for c in range(3))
     gx, gy = pixel_grid(bench.width, bench.height)
-    size = f"{bench.width}x{bench.height}" + (f"-stride{stride}" if stride > 1 else "")
+    size = (f"{bench.width}x{bench.height}" + (f"-stride{stride}" if stride > 1 else "")
+            + ("-loop-emitters" if bench.search_options else ""))
     return prepare(
         bench.fn, (SIGMA_PX, SIGMA_PX), train, argnums=(0, 1), target=target,
         loss=clipped_rmse, time_args=(gx, gy, jnp.zeros_like(gx)), key=KEY,
         cache_dir=cache / f"{bench.name}-{size}",
         timing_runs=bench.budget.timing_runs,
-        frame=lambda fn: bench.frame(fn, block_stride=stride),
+        frame=lambda fn: bench.search_frame(fn, block_stride=stride),
         calibration=bench.budget.calibration, mixed_calibration=bench.budget.mixed_calibration,
         # no AA and MSAA were just timed on this frame (when the search times whole frames):
         # the cost model's calibration reuses them, as the timer records times (relative to no
-        # AA's, timed alternately with it, times no AA's)
-        measured=_as_timer_records(measured) if stride == 1 else None,
+        # AA's, timed alternately with it, times no AA's); MSAA only if it was compiled as the
+        # search's programs are
+        measured=(_as_timer_records(measured if not bench.search_options else measured[:1])
+                  if stride == 1 else None),
         compile_early=compile_early,
     )
 
@@ -184,7 +240,7 @@ def _frontier_variants(bench: SceneBench, result, method: str, gt, extra=()) -> 
     points += [p for p in extra if p.label not in labels]
     out = []
     for point in points:
-        call = bench.frame(bench.smoothed(point.policy))
+        call = bench.search_frame(bench.smoothed(point.policy))
         out.append(bench.variant(method, point.label, call, gt, point.policy, point.error,
                                  point.policy.describe()))
     return out
@@ -221,7 +277,7 @@ def _improvements(bench: SceneBench, ours: list[Variant], ts, gt, stats: dict) -
         new_policy, info = adjust_variance(bench.fn, policy, ts.x, ts.y, ts.t, ts.ground_truth,
                                            max_steps=budget.adjust_steps, key=KEY)
         seconds = time.perf_counter() - start
-        call = bench.frame(bench.smoothed(new_policy))
+        call = bench.search_frame(bench.smoothed(new_policy))
         nv = bench.variant("ours", v.label + "+va", call, gt, new_policy, info.error_after,
                            v.note + " + variance adjustment")
         adjusted.append({
@@ -234,7 +290,7 @@ def _improvements(bench: SceneBench, ours: list[Variant], ts, gt, stats: dict) -
     denoised = []
     mc = [v for v in by_error if contains_monte_carlo(smoothjax.Policy.from_json(v.policy))]
     for v in mc[: budget.denoise]:
-        call = bench.frame(bench.smoothed(smoothjax.Policy.from_json(v.policy)))
+        call = bench.search_frame(bench.smoothed(smoothjax.Policy.from_json(v.policy)))
         # A denoised variant no more accurate than v is dominated by v: it is not timed.
         for d in denoised_variants(call, budget.denoise_hs, reference=gt, time_below=v.error,
                                    baseline=bench.plain_call, runs=budget.timing_runs):
@@ -276,6 +332,11 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
         return cache / f"{name}-{width}x{height}-{method}.npz"
 
     resumed = checkpoint("ours").exists()  # then its time is not measured end to end
+    emitters = bench.choose_emitters(stride, cache)
+    if bench.search_options:
+        log("search: programs compiled with XLA's loop emitters (uniform Gaussian "
+            + ", ".join(f"{k} {v:.1f}x" for k, v in emitters["gaussian_relative_time"].items())
+            + " no AA)")
     setup = _search_setup(bench, ts, cache, [noaa, *msaa], stride, compile_early=not resumed)
     bench.timer = setup.timer
     searches = {}
@@ -330,7 +391,9 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
             "dominates_dorn": dominates([v.point for v in ours_front], [v.point for v in dorn_front]),
         },
         "search": {
-            "prepare_s": setup.prepare_s, "ours_s": searches["ours"][1], "block_stride": stride,
+            # the emitters' choice is part of the preparation
+            "prepare_s": setup.prepare_s + emitters["seconds"], "ours_s": searches["ours"][1],
+            "block_stride": stride, "emitters": emitters,
             # of all the searches' real timings (preparation's, ours', Dorn-only's)
             "timer_s": {"warmup": setup.timer.warmup_s, "runs": setup.timer.runs_s},
             "dorn_s": searches["dorn"][1], "resumed": resumed, "evaluations": result.evaluations,

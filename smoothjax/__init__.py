@@ -25,6 +25,8 @@ from ._policy import SAMPLE_COUNTS as SAMPLE_COUNTS
 from ._policy import Policy as Policy
 from ._registry import supported_primitives as supported_primitives
 from ._values import Moments as Moments
+from ._xla import LOOP_EMITTERS as LOOP_EMITTERS
+from ._xla import compiler_options_supported as compiler_options_supported
 from ._xla import enable_multi_output_fusion as enable_multi_output_fusion
 
 try:

@@ -16,6 +16,15 @@ msaa32 139 -> 203 ms), so the benchmark turns it on only with jax < 0.11 (its `-
 
 XLA reads its flags once, when JAX creates its first backend, so the option has to be set
 before the first JAX computation of the process.
+
+XLA:CPU has two code generators for fused loops: its fusion emitters (the default in jax
+0.10 and 0.12) and the older loop emitters (`LOOP_EMITTERS`, a per-compilation option, so it
+can differ from program to program). The fusion emitters are faster on most smoothed
+programs, but on one scene they recompute shared work: checkerboard_bumps' uniform Gaussian
+program ran 6x slower than with the loop emitters, and with affine correlations 2000x
+(`python -m benchmarks.probe_emitters checkerboard_bumps`), though its fused loop has as many
+operations as the plain Gaussian one. The benchmark times both and keeps the loop emitters
+only where they win (`benchmarks/_scene.py`).
 """
 
 from __future__ import annotations
@@ -26,6 +35,10 @@ import warnings
 
 MULTI_OUTPUT_FUSION = "xla_cpu_use_multi_output_fusion"
 _EXTRA = "--xla_backend_extra_options="
+
+#: Compiler options (`jax.jit(..., compiler_options=...)`) that make XLA:CPU use its loop
+#: emitters instead of its fusion emitters (see the module docstring).
+LOOP_EMITTERS = {"xla_cpu_use_fusion_emitters": False}
 
 
 def _backends_initialized() -> bool:
@@ -88,4 +101,22 @@ def enable_multi_output_fusion() -> bool:
         )
         return False
     os.environ["XLA_FLAGS"] = with_multi_output_fusion(flags)
+    return True
+
+
+def compiler_options_supported(options: dict) -> bool:
+    """Whether this JAX's XLA accepts `options` as per-compilation options (an option XLA does
+    not know is an error at compile time; a JAX upgrade may drop one).
+
+    !!! Example
+        ```python
+        compiler_options_supported(LOOP_EMITTERS)  # True on jax 0.10 and 0.12's CPU backend
+        ```
+    """
+    import jax
+
+    try:
+        jax.jit(lambda x: x + 1, compiler_options=dict(options)).lower(1.0).compile()
+    except Exception:  # noqa: BLE001 - XLA reports an unknown option as a runtime error
+        return False
     return True

@@ -289,3 +289,22 @@ def test_cpu_steal_is_the_steal_columns_share_of_the_cpu_time_between_two_reads(
     steal = CpuSteal()
     assert steal.share() == pytest.approx(60 / 250)
     assert steal.share() is None  # no /proc/stat: unknown, not zero
+
+
+def test_the_scenes_emitter_choice_is_recorded_and_a_resumed_run_keeps_it(smoke, tmp_path):
+    from smoothjax._files import write_json_atomic
+    import smoothjax
+    from benchmarks._budget import BUDGETS
+    from benchmarks._scene import SceneBench
+
+    out, _ = smoke
+    emitters = json.loads((out / "scenes" / "checkerboard.json").read_text())["search"]["emitters"]
+    ratios = emitters["gaussian_relative_time"]
+    assert set(ratios) == {"fusion", "loop"} and all(r > 0 for r in ratios.values())
+    assert emitters["chosen"] == ("loop" if ratios["fusion"] > 2.0 * ratios["loop"] else "fusion")
+    bench = SceneBench("checkerboard", 24, 16, BUDGETS["smoke"], tmp_path, print)
+    write_json_atomic(tmp_path / "checkerboard-24x16-stride1-emitters.json",
+                      {"gaussian_relative_time": {"fusion": 9.0, "loop": 3.0}, "chosen": "loop",
+                       "seconds": 1.0})
+    assert bench.choose_emitters(1, tmp_path)["chosen"] == "loop"
+    assert bench.search_options == smoothjax.LOOP_EMITTERS

@@ -126,3 +126,39 @@ def test_the_option_aborts_xla_on_a_vmapped_nelder_mead_with_jax_0_10():
     assert off.returncode == 0 and abs(float(off.stdout.split()[-1]) - 1.0) < 0.05, off.stderr
     on = run("on")
     assert on.returncode != 0 and "Check failed" in on.stderr, on.stdout
+
+
+def test_the_loop_emitters_option_is_known_to_this_xla_and_a_made_up_one_is_not():
+    assert smoothjax.compiler_options_supported(smoothjax.LOOP_EMITTERS)
+    assert not smoothjax.compiler_options_supported({"xla_cpu_no_such_option": True})
+
+
+def test_a_frame_compiled_with_the_loop_emitters_renders_the_same_image():
+    from smoothjax.render import SIGMA_PX, render_planar
+    from smoothjax.scenes import get_scene
+
+    scene = get_scene("checkerboard_bumps", width=48, height=32)
+    fn = smoothjax.smooth(scene.fn, SIGMA_PX, argnums=(0, 1), policy="gaussian")
+    fusion = render_planar(fn, 48, 32)
+    loop = render_planar(fn, 48, 32, compiler_options=smoothjax.LOOP_EMITTERS)
+    for a, b in zip(fusion, loop):
+        assert jnp.allclose(a, b, rtol=1e-5, atol=1e-6)
+
+
+def test_a_frame_with_an_option_xla_does_not_know_names_it():
+    from smoothjax.render import render_planar
+
+    with pytest.raises(Exception, match="xla_cpu_no_such_option"):
+        render_planar(lambda x, y, t: x + y, 8, 4, compiler_options={"xla_cpu_no_such_option": 1})
+
+
+@pytest.mark.parametrize("ratios, chosen", [
+    ({"fusion": 17.9, "loop": 6.2}, "loop"),    # checkerboard_bumps (probe_emitters, stride 10)
+    ({"fusion": 5.0, "loop": 3.7}, "fusion"),   # faster, but not by the margin
+    ({"fusion": 2.7, "loop": 4.7}, "fusion"),
+    ({"fusion": 2.7}, "fusion"),                # an XLA without the option
+])
+def test_the_benchmark_takes_the_loop_emitters_only_where_they_win_by_the_margin(ratios, chosen):
+    from benchmarks._scene import chosen_emitters
+
+    assert chosen_emitters(ratios) == chosen

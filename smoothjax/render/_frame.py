@@ -12,7 +12,7 @@ traced integer (a new count does not recompile).
 from __future__ import annotations
 
 import functools
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import jax
 import jax.numpy as jnp
@@ -84,8 +84,10 @@ def _accumulate(fn: PixelFn, xs: Any, ys: Any, t: Any, index: Any, samples: int,
     return tuple(a * inv for a in acc)  # type: ignore[return-value]
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 8, 10))
-def _impl(fn: PixelFn, width: int, height: int, blocks: Any, grid_x: Any, grid_y: Any, t: Any,
+_IMPL_STATIC = (0, 1, 2, 8, 10)
+
+
+def _frame_impl(fn: PixelFn, width: int, height: int, blocks: Any, grid_x: Any, grid_y: Any, t: Any,
           samples: Any, sigma: float, seed: Any, block_rows: int) -> tuple[Any, Any, Any]:
     n_blocks = grid_x.shape[0]
     rows = jnp.arange(block_rows, dtype=jnp.int32)[:, None]
@@ -99,6 +101,16 @@ def _impl(fn: PixelFn, width: int, height: int, blocks: Any, grid_x: Any, grid_y
 
     planes = lax.map(block, (blocks, grid_x, grid_y))
     return tuple(p.reshape(n_blocks * block_rows, width)[:height] for p in planes)  # type: ignore[return-value]
+
+
+_impl = jax.jit(_frame_impl, static_argnums=_IMPL_STATIC)
+
+
+@functools.lru_cache(maxsize=8)
+def _impl_compiled_with(options: tuple[tuple[str, Any], ...]) -> Callable:
+    """The frame renderer jitted with these XLA compiler options (one jit, and so one
+    compilation cache, per set of options)."""
+    return jax.jit(_frame_impl, static_argnums=_IMPL_STATIC, compiler_options=dict(options))
 
 
 @functools.lru_cache(maxsize=16)
@@ -182,13 +194,17 @@ def render_points(pixel_fn: PixelFn, x: Any, y: Any, t: Any = 0.0, *, samples: i
 
 def render_planar(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: float = 0.0, *,
                   samples: int = 1, sigma: float = 0.0, seed: int = 0,
-                  block_rows: int | None = None, block_stride: int = 1) -> tuple[Any, Any, Any]:
+                  block_rows: int | None = None, block_stride: int = 1,
+                  compiler_options: Mapping[str, Any] | None = None) -> tuple[Any, Any, Any]:
     """Render a frame and return its three planes as jax arrays (for timing; see `render`).
 
-    **Arguments:** as for `render`, and `block_stride`: render only every `block_stride`-th
-    block of rows (a sample of the frame spread over its whole height, so that a slow program
-    is timed in a fraction of the time; its time is close to the whole frame's divided by the
-    stride, see `benchmarks/probe_block_stride.py`).
+    **Arguments:** as for `render`, and
+    - `block_stride`: render only every `block_stride`-th block of rows (a sample of the frame
+      spread over its whole height, so that a slow program is timed in a fraction of the time;
+      its time is close to the whole frame's divided by the stride, see
+      `benchmarks/probe_block_stride.py`).
+    - `compiler_options`: XLA options for this frame's compilation (as `jax.jit`'s), for
+      instance `smoothjax.LOOP_EMITTERS`; None or empty: XLA's defaults.
 
     **Returns:** `(r, g, b)`, three (H, W) float32 jax arrays (not yet transferred or stacked);
     with a stride, the rows of the blocks rendered.
@@ -198,6 +214,7 @@ def render_planar(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: flo
         r, g, b = render_planar(scene.fn, 480, 320)
         jax.block_until_ready((r, g, b))
         render_planar(scene.fn, 480, 320, block_stride=4)  # a quarter of the blocks, for timing
+        render_planar(scene.fn, 480, 320, compiler_options=smoothjax.LOOP_EMITTERS)
         ```
     """
     _check_size(width, height)
@@ -212,8 +229,9 @@ def render_planar(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: flo
     if int(block_stride) != block_stride or block_stride < 1:
         raise ValueError(f"block_stride must be a positive integer, got {block_stride}")
     blocks, gx, gy = _grids(int(width), int(height), rows, int(block_stride))
-    return _impl(pixel_fn, int(width), int(height), blocks, gx, gy, t, jnp.int32(samples),
-                 float(sigma), jnp.uint32(seed & 0xFFFFFFFF), rows)
+    impl = _impl_compiled_with(tuple(sorted(compiler_options.items()))) if compiler_options else _impl
+    return impl(pixel_fn, int(width), int(height), blocks, gx, gy, t, jnp.int32(samples),
+                float(sigma), jnp.uint32(seed & 0xFFFFFFFF), rows)
 
 
 def render(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: float = 0.0, *,
