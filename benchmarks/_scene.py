@@ -80,7 +80,8 @@ def chosen_emitters(ratios: dict[str, float]) -> str:
         chosen_emitters({"fusion": 17.9, "loop": 6.2})  # 'loop'
         ```
     """
-    return "loop" if ratios["fusion"] > LOOP_EMITTER_MARGIN * ratios.get("loop", float("inf")) else "fusion"
+    loop = ratios.get("loop", float("inf"))
+    return "loop" if ratios["fusion"] > LOOP_EMITTER_MARGIN * loop else "fusion"
 
 
 def program_key(policy: smoothjax.Policy) -> str:
@@ -140,7 +141,8 @@ class SceneBench:
                 record = json.load(f)
         else:
             start = time.perf_counter()
-            program = smoothjax.smooth(self.fn, SIGMA_PX, argnums=(0, 1), policy="gaussian", key=KEY)
+            program = smoothjax.smooth(self.fn, SIGMA_PX, argnums=(0, 1), policy="gaussian",
+                                       key=KEY)
             plain = self.frame(self.fn, block_stride=stride)
             ratios = {}
             for label, options in (("fusion", None), ("loop", smoothjax.LOOP_EMITTERS)):
