@@ -17,9 +17,9 @@ msaa32 139 -> 203 ms), so the benchmark turns it on only with jax < 0.11 (its `-
 XLA reads its flags once, when JAX creates its first backend, so the option has to be set
 before the first JAX computation of the process.
 
-XLA:CPU has two code generators for fused loops: its fusion emitters (the default in jax
-0.10 and 0.12) and the older loop emitters (`LOOP_EMITTERS`, a per-compilation option, so it
-can differ from program to program). The fusion emitters are faster on most smoothed
+The XLA of jax 0.10 has two code generators for fused loops on the CPU: its fusion emitters
+(the default) and the older loop emitters (`LOOP_EMITTERS`, a per-compilation option, so it
+can differ from program to program; jax 0.12.1's XLA no longer knows the option). The fusion emitters are faster on most smoothed
 programs, but on one scene they recompute shared work: checkerboard_bumps' uniform Gaussian
 program ran 6x slower than with the loop emitters, and with affine correlations 2000x
 (`python -m benchmarks.probe_emitters checkerboard_bumps`), though its fused loop has as many
@@ -110,7 +110,7 @@ def compiler_options_supported(options: dict) -> bool:
 
     !!! Example
         ```python
-        compiler_options_supported(LOOP_EMITTERS)  # True on jax 0.10 and 0.12's CPU backend
+        compiler_options_supported(LOOP_EMITTERS)  # True with jax 0.10.2; False with 0.12.1
         ```
     """
     import jax

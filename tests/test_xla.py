@@ -128,11 +128,18 @@ def test_the_option_aborts_xla_on_a_vmapped_nelder_mead_with_jax_0_10():
     assert on.returncode != 0 and "Check failed" in on.stderr, on.stdout
 
 
-def test_the_loop_emitters_option_is_known_to_this_xla_and_a_made_up_one_is_not():
-    assert smoothjax.compiler_options_supported(smoothjax.LOOP_EMITTERS)
+_OLD_XLA = tuple(int(p) for p in jax.__version__.split(".")[:2]) < (0, 11)
+needs_loop_emitters = pytest.mark.skipif(
+    not smoothjax.compiler_options_supported(smoothjax.LOOP_EMITTERS),
+    reason="this XLA has no loop emitters option (jax 0.12.1's has not)")
+
+
+def test_the_loop_emitters_option_is_known_to_jax_0_10s_xla_and_a_made_up_one_to_none():
+    assert smoothjax.compiler_options_supported(smoothjax.LOOP_EMITTERS) == _OLD_XLA
     assert not smoothjax.compiler_options_supported({"xla_cpu_no_such_option": True})
 
 
+@needs_loop_emitters
 def test_a_frame_compiled_with_the_loop_emitters_renders_the_same_image():
     from smoothjax.render import SIGMA_PX, render_planar
     from smoothjax.scenes import get_scene
