@@ -47,7 +47,8 @@ KEY = jax.random.PRNGKey(0)
 #: How much faster than XLA:CPU's fusion emitters its loop emitters must run a scene's uniform
 #: Gaussian program for the search's programs to be compiled with them: the fusion emitters
 #: win on every other scene, Monte Carlo programs included, so the loop emitters must win
-#: clearly (checkerboard_bumps: 6x; `python -m benchmarks.probe_emitters`).
+#: clearly (checkerboard_bumps: 2.9x at stride 10, `python -m benchmarks.probe_emitters
+#: checkerboard_bumps --stride 10`; 5.2x on the whole frame in its benchmark record).
 LOOP_EMITTER_MARGIN = 2.0
 
 
