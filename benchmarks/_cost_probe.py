@@ -45,8 +45,12 @@ def _measured(name, width, height, out, budget, source):
     nodes = list(costs.nodes)
     # A search that timed its programs on every k-th block of rows kept them apart.
     record = out / "scenes" / f"{name}.json"
-    stride = json.loads(record.read_text())["search"].get("block_stride", 1) if record.exists() else 1
-    folder = f"{name}-{width}x{height}" + (f"-stride{stride}" if stride > 1 else "")
+    search = json.loads(record.read_text())["search"] if record.exists() else {}
+    stride = search.get("block_stride", 1)
+    # as `_scene._search_setup` names it (so do the programs compiled with the loop emitters)
+    loop = search.get("emitters", {}).get("chosen") == "loop"
+    folder = (f"{name}-{width}x{height}" + (f"-stride{stride}" if stride > 1 else "")
+              + ("-loop-emitters" if loop else ""))
     cache = out / "cache" / folder / f"timings-{smoothjax.fingerprint(nodes)}.json"
     timer = StaticTimer(scene.fn, SIGMA_PX, (0, 1), head, nodes, cache_path=cache, source=source)
     plain = timer.cached_seconds(None)
