@@ -34,6 +34,12 @@ def commit_source(commit: str) -> str:
                                    for m in tar.getmembers() if m.isfile() and m.name.endswith(".py")})
 
 
+def used_loop_emitters(search: dict) -> bool:
+    """Whether a scene record's search (its `search` entry) compiled its programs with the
+    loop emitters (`SceneBench.choose_emitters`; older records did not choose)."""
+    return search.get("emitters", {}).get("chosen") == "loop"
+
+
 def _measured(name, width, height, out, budget, source):
     """The scene's node costs, no-AA time and its timed programs as (group, genome, seconds):
     the calibration presets and the validation picks as the search had them (a pick may repeat
@@ -48,9 +54,8 @@ def _measured(name, width, height, out, budget, source):
     search = json.loads(record.read_text())["search"] if record.exists() else {}
     stride = search.get("block_stride", 1)
     # as `_scene._search_setup` names it (so do the programs compiled with the loop emitters)
-    loop = search.get("emitters", {}).get("chosen") == "loop"
     folder = (f"{name}-{width}x{height}" + (f"-stride{stride}" if stride > 1 else "")
-              + ("-loop-emitters" if loop else ""))
+              + ("-loop-emitters" if used_loop_emitters(search) else ""))
     cache = out / "cache" / folder / f"timings-{smoothjax.fingerprint(nodes)}.json"
     timer = StaticTimer(scene.fn, SIGMA_PX, (0, 1), head, nodes, cache_path=cache, source=source)
     plain = timer.cached_seconds(None)

@@ -39,7 +39,7 @@ def main(argv=None):
 
     from . import _scene
     from ._budget import BUDGETS
-    from ._cost_probe import _measured, commit_source
+    from ._cost_probe import _measured, commit_source, used_loop_emitters
 
     record = json.loads((args.out / "scenes" / f"{args.scene}.json").read_text())
     model = record["search"]["cost_model"]
@@ -54,7 +54,7 @@ def main(argv=None):
         raise SystemExit(f"found {len(genomes)} of the validation's {model['count']} programs in OUT's cache")
     with tempfile.TemporaryDirectory() as scratch:
         bench = _scene.SceneBench(args.scene, 480, 320, budget, Path(scratch), print)
-        if record["search"].get("emitters", {}).get("chosen") == "loop":  # as the search compiled
+        if used_loop_emitters(record["search"]):  # compiled as the search compiled them
             bench.search_options = dict(smoothjax.LOOP_EMITTERS)
         ts = training_set(bench.scene, n_points=budget.training_points)
         train = (jnp.asarray(ts.x), jnp.asarray(ts.y), jnp.asarray(ts.t))

@@ -19,11 +19,12 @@ before the first JAX computation of the process.
 
 The XLA of jax 0.10 has two code generators for fused loops on the CPU: its fusion emitters
 (the default) and the older loop emitters (`LOOP_EMITTERS`, a per-compilation option, so it
-can differ from program to program; jax 0.12.1's XLA no longer knows the option). The fusion emitters are faster on most smoothed
-programs, but not on checkerboard_bumps: its uniform Gaussian program ran 2.9x slower than
-with the loop emitters, and with affine correlations on every node 1700x (`python -m
-benchmarks.probe_emitters checkerboard_bumps --stride 10`; they seem to recompute shared work). The benchmark times both and keeps the loop emitters
-only where they win (`benchmarks/_scene.py`).
+can differ from program to program; jax 0.12.1's XLA no longer knows the option). The fusion
+emitters are faster on most smoothed programs, but not on checkerboard_bumps: its uniform
+Gaussian program ran 2.9x slower than with the loop emitters, and with affine correlations on
+every node 1700x (`python -m benchmarks.probe_emitters checkerboard_bumps --stride 10`; they
+seem to recompute shared work). The benchmark times both and keeps the loop emitters only
+where they win (`benchmarks/_scene.py`).
 """
 
 from __future__ import annotations

@@ -295,7 +295,7 @@ def test_the_scenes_emitter_choice_is_recorded_and_a_resumed_run_keeps_it(smoke,
     from smoothjax._files import write_json_atomic
     import smoothjax
     from benchmarks._budget import BUDGETS
-    from benchmarks._scene import SceneBench
+    from benchmarks._scene import LOOP_EMITTER_MARGIN, SceneBench
 
     out, _ = smoke
     emitters = json.loads((out / "scenes" / "checkerboard.json").read_text())["search"]["emitters"]
@@ -303,8 +303,8 @@ def test_the_scenes_emitter_choice_is_recorded_and_a_resumed_run_keeps_it(smoke,
     loop_known = smoothjax.compiler_options_supported(smoothjax.LOOP_EMITTERS)
     assert set(ratios) == ({"fusion", "loop"} if loop_known else {"fusion"})
     assert all(r > 0 for r in ratios.values())
-    assert emitters["chosen"] == ("loop" if ratios["fusion"] > 2.0 * ratios.get("loop", 1e9)
-                                  else "fusion")
+    loop_wins = ratios["fusion"] > LOOP_EMITTER_MARGIN * ratios.get("loop", float("inf"))
+    assert emitters["chosen"] == ("loop" if loop_wins else "fusion")
     bench = SceneBench("checkerboard", 24, 16, BUDGETS["smoke"], tmp_path, print)
     write_json_atomic(tmp_path / "checkerboard-24x16-stride1-emitters.json",
                       {"gaussian_relative_time": {"fusion": 9.0, "loop": 3.0}, "chosen": "loop",

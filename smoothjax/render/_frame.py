@@ -87,8 +87,9 @@ def _accumulate(fn: PixelFn, xs: Any, ys: Any, t: Any, index: Any, samples: int,
 _IMPL_STATIC = (0, 1, 2, 8, 10)
 
 
-def _frame_impl(fn: PixelFn, width: int, height: int, blocks: Any, grid_x: Any, grid_y: Any, t: Any,
-          samples: Any, sigma: float, seed: Any, block_rows: int) -> tuple[Any, Any, Any]:
+def _frame_impl(fn: PixelFn, width: int, height: int, blocks: Any, grid_x: Any, grid_y: Any,
+                t: Any, samples: Any, sigma: float, seed: Any,
+                block_rows: int) -> tuple[Any, Any, Any]:
     n_blocks = grid_x.shape[0]
     rows = jnp.arange(block_rows, dtype=jnp.int32)[:, None]
     cols = jnp.arange(width, dtype=jnp.int32)[None, :]
@@ -229,7 +230,8 @@ def render_planar(pixel_fn: PixelFn, width: int = 480, height: int = 320, t: flo
     if int(block_stride) != block_stride or block_stride < 1:
         raise ValueError(f"block_stride must be a positive integer, got {block_stride}")
     blocks, gx, gy = _grids(int(width), int(height), rows, int(block_stride))
-    impl = _impl_compiled_with(tuple(sorted(compiler_options.items()))) if compiler_options else _impl
+    impl = (_impl_compiled_with(tuple(sorted(compiler_options.items()))) if compiler_options
+            else _impl)
     return impl(pixel_fn, int(width), int(height), blocks, gx, gy, t, jnp.int32(samples),
                 float(sigma), jnp.uint32(seed & 0xFFFFFFFF), rows)
 
