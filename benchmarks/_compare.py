@@ -70,12 +70,16 @@ def dominates(ours: Sequence[Point], theirs: Sequence[Point], time_slack: float 
                for tb, eb in theirs)
 
 
-def choose_within(points: Sequence[Point], time_budget: float) -> int:
-    """The lowest-error point within the time budget (the fastest point when none fits)."""
+def choose_within(points: Sequence[Point], time_budget: float, error_tolerance: float = 0.0) -> int:
+    """The fastest point within the time budget whose error is at most `1 + error_tolerance`
+    times the lowest error there (tolerance 0: the lowest-error point; the fastest point when
+    none fits)."""
     fits = [i for i, (t, _) in enumerate(points) if t <= time_budget]
     if not fits:
         return min(range(len(points)), key=lambda i: points[i][0])
-    return min(fits, key=lambda i: points[i][1])
+    lowest = min(points[i][1] for i in fits)
+    return min((i for i in fits if points[i][1] <= (1 + error_tolerance) * lowest),
+               key=lambda i: points[i])
 
 
 def closest_in_time(points: Sequence[Point], time: float) -> int:

@@ -9,14 +9,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax._src.interpreters import partial_eval as pe  # dce_jaxpr: no public equivalent
-from scipy.optimize import nnls
 
 import smoothjax
 from smoothjax import FAMILIES, _cost
 from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
-from smoothjax.search._cost_model import _regressors, source_fingerprint
+from smoothjax.search._cost_model import RESIDUAL_WEIGHTINGS, _regressors, source_fingerprint
+from smoothjax.search._cost_model import _nonnegative_fit as fit_in_weighting
 from smoothjax.search._genetic import Operators, calibration_presets, mixed_genomes
 from smoothjax.search._search import MIXED_CALIBRATION_SEED
 
@@ -99,14 +99,12 @@ def _validation_picks(evaluated, fitted, budget, timer, record):
     return draws[0]
 
 
-def _nonnegative_fit(x, y, fit, relative=False):
-    """Least squares with an intercept and non-negative slopes on the rows `fit` (of the
-    residuals relative to `y` when `relative`); predictions for every row."""
+def _nonnegative_fit(x, y, fit, power=0.0):
+    """Least squares with an intercept and non-negative slopes on the rows `fit`, residuals
+    divided by `y` to the `power` (as `CostModel` fits, `RESIDUAL_WEIGHTINGS`); predictions for
+    every row."""
     design = np.hstack([np.ones((len(x), 1)), x])
-    scale = design[fit].max(0) + 1e-12
-    weight = 1.0 / y[fit] if relative else np.ones(int(fit.sum()))
-    coef, _ = nnls(design[fit] / scale * weight[:, None], y[fit] * weight)
-    return design @ (coef / scale)
+    return design @ fit_in_weighting(design[fit], y[fit], power)
 
 
 def _leave_one_out(x, y, rows):
@@ -185,13 +183,14 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         print(f"  {label:50s} Spearman {found[label]:.3f}")
     on_validation = {"priced operations, table": costs.of(genomes[val])}
     if model is not None:  # what the search's validation measures, for this code's model
-        on_validation["this code's CostModel, calibrated as the search is"] = model.seconds(genomes[val])
-        # Its regressors on the same calibration, in absolute and in relative residuals (the
-        # model weighs them relatively since commit 43f9de1).
+        on_validation[f"this code's CostModel, calibrated as the search is ({model.weighting})"] = (
+            model.seconds(genomes[val]))
+        # Its regressors on the same calibration in each residual weighting (the model chooses
+        # one by leave-one-out since the weightings were added; relative before).
         every = _regressors(costs, genomes)
-        for weighing in ("absolute", "relative"):
+        for weighing, power in RESIDUAL_WEIGHTINGS.items():
             on_validation[f"  its regressors, same calibration, {weighing} residuals"] = _nonnegative_fit(
-                every, seconds, searched, relative=weighing == "relative")[val]
+                every, seconds, searched, power)[val]
         # The frontier's timed programs, which the search picked for their predicted speed.
         other = ~(searched | val)
         if other.any():
@@ -210,7 +209,7 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     for label, x in regressors.items():
         on_validation[f"{label}, fitted to the presets"] = _nonnegative_fit(x, seconds, cal)[val]
         on_validation[f"{label}, relative, fitted to the presets"] = _nonnegative_fit(
-            x, seconds, cal, relative=True)[val]
+            x, seconds, cal, power=1.0)[val]
         on_validation[f"{label}, leave one out"] = _leave_one_out(x, seconds, val)
     for label, predicted in on_validation.items():
         found[label] = spearman(predicted, seconds[val])
@@ -229,7 +228,7 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         for label in ("per family", "per family + mc boundaries", "per family + mc boundaries + linearisation"):
             predicted = _nonnegative_fit(regressors[label], seconds, fit)[held]
             draws[label].append(spearman(predicted, seconds[held]))
-        predicted = _nonnegative_fit(regressors["per family + mc boundaries"], seconds, fit, relative=True)
+        predicted = _nonnegative_fit(regressors["per family + mc boundaries"], seconds, fit, power=1.0)
         draws["per family + mc boundaries, relative"].append(spearman(predicted[held], seconds[held]))
         model = CostModel.fit(costs, plain, list(genomes[fit]), list(seconds[fit]))
         draws["this code's CostModel"].append(spearman(model.seconds(genomes[held]), seconds[held]))

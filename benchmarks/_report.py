@@ -81,6 +81,13 @@ def scene_row(r: dict[str, Any]) -> str:
 TIE_TIME, TIE_ERROR = 1.1, 0.005
 
 
+def _choice_tolerances(records: list[dict[str, Any]]) -> str:
+    """The error tolerances the records chose our shown variant with (records made before it
+    was recorded took the lowest error: 0)."""
+    found = sorted({r.get("choice_error_tolerance", 0.0) for r in records})
+    return " or ".join(f"{t:.0%}" for t in found) + (" (by record)" if len(found) > 1 else "")
+
+
 def _points(r: dict[str, Any], method: str) -> list[tuple[float, float]]:
     """(time, error) of each variant of a record's `method` frontier ("ours", "dorn", ...)."""
     return [(v["relative_time"], v["error"]) for v in r[method]]
@@ -293,7 +300,8 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "Times are medians of 5 whole-frame renders relative to the no-AA render timed alternately "
         "in the same process (D13); errors are full-image L2 (RMSE of the clipped 8-bit values) "
         "against a 1000-sample ground truth. MSAA is the whole shader at n Gaussian-jittered positions per pixel (sigma 0.5 px), vectorised over the samples (the transform's uniform Monte Carlo policy, the same code path as ours). Shown variants as the paper picks them: ours, the "
-        f"lowest error within {meta['time_budget']:g}x no AA; MSAA, the count closest in time to ours; "
+        f"fastest point within {meta['time_budget']:g}x no AA whose error is within "
+        f"{_choice_tolerances(records)} of the lowest there; MSAA, the count closest in time to ours; "
         "Dorn et al., its lowest error. 'ours / MSAA' is our error over MSAA's interpolated at our "
         "time (in brackets: the best such ratio over our frontier); 'MSAA time / ours' is the "
         "time MSAA needs for our error over our time ('>' where it is extrapolated past 32 "

@@ -50,6 +50,11 @@ KEY = jax.random.PRNGKey(0)
 #: clearly (checkerboard_bumps: 2.9x at stride 10, `python -m benchmarks.probe_emitters
 #: checkerboard_bumps --stride 10`; 5.2x on the whole frame in its benchmark record).
 LOOP_EMITTER_MARGIN = 2.0
+#: The shown variant of ours is the fastest point within the time budget whose error is within
+#: this fraction of the lowest error there: a program several times slower for a fraction of a
+#: percent less error is not the one a user would take (bricks' record of 1fa43c51b4be4e3d
+#: showed r2g19+va at 8.63x no AA, L2 0.02141, over a point at 2.24x, L2 0.02153).
+CHOICE_ERROR_TOLERANCE = 0.01
 
 
 @dataclasses.dataclass
@@ -367,7 +372,8 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
     ours_front = [ours[i] for i in pareto([v.point for v in ours])]
     dorn_front = [dorn[i] for i in pareto([v.point for v in dorn])]
     msaa_points = [noaa.point] + [v.point for v in msaa]
-    chosen = ours_front[choose_within([v.point for v in ours_front], time_budget)]
+    chosen = ours_front[choose_within([v.point for v in ours_front], time_budget,
+                                      CHOICE_ERROR_TOLERANCE)]
     msaa_pick = msaa[closest_in_time([v.point for v in msaa], chosen.relative_time)]
     dorn_pick = dorn_front[lowest_error([v.point for v in dorn_front])]
     err_at, err_extrap = msaa_error_at(msaa_points, chosen.relative_time)
@@ -379,6 +385,7 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
     return {
         "scene": name, "width": width, "height": height, "budget": budget.name,
         "nodes": len(setup.nodes), "time_budget": time_budget,
+        "choice_error_tolerance": CHOICE_ERROR_TOLERANCE,
         "no_aa": dataclasses.asdict(noaa), "msaa": [dataclasses.asdict(v) for v in msaa],
         "ours": [dataclasses.asdict(v) for v in ours_front],
         "ours_all": [dataclasses.asdict(v) for v in ours],

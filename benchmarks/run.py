@@ -56,7 +56,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--budget", choices=sorted(BUDGETS), default="quick")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT)
     p.add_argument("--time-budget", type=float, default=20.0,
-                   help="the shown variant of ours: lowest error within this time relative to no AA")
+                   help="the shown variant of ours: the fastest point near the lowest error "
+                   "within this time relative to no AA (_scene.CHOICE_ERROR_TOLERANCE)")
     p.add_argument("--fresh", action="store_true", help="recompute scenes already finished, searches included")
     p.add_argument("--report-only", action="store_true",
                    help="run nothing: write the report of the records there are, whatever made "

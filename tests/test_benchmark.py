@@ -158,6 +158,9 @@ def test_msaa_interpolation_is_exact_on_a_power_law():
     assert not cmp.dominates([(1.2, 0.1004)], [(1.0, 0.1)], time_slack=1.1, error_slack=0.005)
     points = [(1, 0.3), (4, 0.1), (9, 0.05)]
     assert cmp.choose_within(points, 5) == 1 and cmp.choose_within(points, 0.5) == 0
+    close = [(2.24, 0.02153), (8.63, 0.02141), (11.0, 0.0214)]  # bricks' points, in effect
+    assert cmp.choose_within(close, 20) == 2 and cmp.choose_within(close, 20, 0.01) == 0
+    assert cmp.choose_within(close, 20, 0.0005) == 1  # within 0.05% of 0.0214: 0.02141 too
     assert cmp.closest_in_time(points, 5) == 1 and cmp.lowest_error(points) == 2
     assert cmp.pareto([(2, 0.1), (1, 0.2), (3, 0.15), (4, 0.05)]) == [1, 0, 3]
 

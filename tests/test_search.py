@@ -1,6 +1,7 @@
 """The genetic search: operators, Pareto tools, determinism, resumption after kill -9, sharding
 over simulated devices, the cost model."""
 
+import collections
 import dataclasses
 import inspect
 import json
@@ -817,3 +818,25 @@ def test_prepare_compiles_the_population_program_early_only_when_asked(early, mo
     monkeypatch.setattr(_search, "run", lambda setup, *a, **k: None)
     _search.search(search_job.shader, 0.3, search_job.TRAIN, **kwargs)
     assert captured["compile_early"] is True
+
+
+@pytest.mark.parametrize("noise, expected", [("multiplicative", "relative"), ("additive", "absolute")])
+def test_cost_model_weighs_residuals_as_leave_one_out_finds_best(noise, expected):
+    """Of the residual weightings, leave-one-out picks relative residuals most often where the
+    timings' noise is proportional to the time, absolute ones where it is the same size for
+    every program (40 seeded calibrations of 20 programs over three decades of time); exact
+    timings are fitted exactly, in the first weighting (ties)."""
+    from smoothjax.search._cost_model import RESIDUAL_WEIGHTINGS, _weighting_by_leave_one_out
+
+    chosen = collections.Counter()
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        design = np.column_stack([np.ones(20), rng.uniform(0, 1, (20, 3)) ** 3 * [10, 100, 1000]])
+        exact = design @ np.ones(4)
+        if seed == 0:
+            assert _weighting_by_leave_one_out(design, exact) == next(iter(RESIDUAL_WEIGHTINGS))
+        timed = (exact * np.exp(rng.normal(0, 0.2, 20)) if noise == "multiplicative"
+                 else np.maximum(exact + rng.normal(0, 20, 20), 0.1 * exact))
+        chosen[_weighting_by_leave_one_out(design, timed)] += 1
+    assert set(chosen) <= set(RESIDUAL_WEIGHTINGS)
+    assert chosen.most_common(1)[0][0] == expected, chosen

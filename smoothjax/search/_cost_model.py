@@ -287,30 +287,62 @@ def _regressors(costs: NodeCosts, genomes: Any) -> np.ndarray:
                            costs.linearisation(genomes)[..., None], looped[..., None]], axis=-1)
 
 
+#: Weightings of the cost model's least squares: the power of its measured time that each
+#: calibration program's residual is divided by. Relative residuals weigh the quick programs'
+#: order as much as the slow ones'; on bricks, whose uniform presets but Monte Carlo's all run
+#: within 1.1x no AA, they fitted a model that ranked the search's mixed programs at Spearman
+#: 0.04, the square-root weighting at 0.91, absolute residuals at 0.91 (checkerboard_bumps:
+#: 0.975, 0.976, 0.947). Each calibration gets the weighting whose leave-one-out predictions of
+#: its own programs are closest in log time (`_weighting_by_leave_one_out`).
+RESIDUAL_WEIGHTINGS = {"relative": 1.0, "square root": 0.5, "absolute": 0.0}
+
+
+def _nonnegative_fit(design: np.ndarray, seconds: np.ndarray, power: float) -> np.ndarray:
+    """Non-negative least squares of `seconds` on the columns of `design`, each residual divided
+    by its time to the `power` (columns scaled to their largest value, so that the solver weighs
+    them alike)."""
+    scale = np.maximum(design.max(axis=0), 1e-300)
+    weight = seconds ** -power
+    return scipy.optimize.nnls(design / scale * weight[:, None], seconds * weight)[0] / scale
+
+
+def _weighting_by_leave_one_out(design: np.ndarray, seconds: np.ndarray) -> str:
+    """The `RESIDUAL_WEIGHTINGS` entry whose fits to all calibration programs but one predict
+    the one left out best: the least mean absolute log ratio of predicted to measured time
+    (within rounding: the first). Relative when there are too few programs to leave one out."""
+    count, unknowns = design.shape
+    if count < unknowns + 2:
+        return next(iter(RESIDUAL_WEIGHTINGS))
+    errors = {}
+    for name, power in RESIDUAL_WEIGHTINGS.items():
+        held = [design[i] @ _nonnegative_fit(np.delete(design, i, 0), np.delete(seconds, i), power)
+                for i in range(count)]
+        errors[name] = float(np.mean(np.abs(np.log(np.maximum(held, 1e-12) / seconds))))
+    least = min(errors.values())
+    return next(name for name, error in errors.items() if error <= least + 1e-9)
+
+
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
     """Non-negative least squares of seconds on [1, every regressor some calibration genome
-    has], in relative residuals (columns scaled to their largest value, so that the solver
-    weighs them alike); families and a linearisation without operations in any calibration
-    genome get `fallback_slope` (priced operations like any others), absent boundaries and
-    loops 0 (their operations are in the families' already, once). Returns (intercept, family
-    slopes, boundary slopes, linearisation slope, loop slope), or (0, None, None, 0, 0) with
-    fewer calibration points than unknowns."""
+    has], in the residual weighting chosen by leave-one-out (`RESIDUAL_WEIGHTINGS`); families
+    and a linearisation without operations in any calibration genome get `fallback_slope`
+    (priced operations like any others), absent boundaries and loops 0 (their operations are
+    in the families' already, once). Returns (intercept, family slopes, boundary slopes,
+    linearisation slope, loop slope, weighting), or (0, None, None, 0, 0, weighting) with fewer
+    calibration points than unknowns."""
     x = _regressors(costs, np.stack(genomes))
     families = len(FAMILIES)
     active = [f for f in range(x.shape[1]) if np.any(x[:, f] > 0)]
     if len(genomes) < len(active) + 1:
-        return 0.0, None, None, 0.0, 0.0
+        return 0.0, None, None, 0.0, 0.0, next(iter(RESIDUAL_WEIGHTINGS))
     design = np.column_stack([np.ones(len(genomes))] + [x[:, f] for f in active])
-    scale = design.max(axis=0)
-    # Relative residuals: the calibration spans no AA's time to a hundred times it, and what
-    # the search needs is the order of the quick programs as much as of the slow ones.
     seconds = np.asarray(seconds, float)
-    weight = 1.0 / seconds
-    coef = scipy.optimize.nnls(design / scale * weight[:, None], seconds * weight)[0] / scale
+    weighting = _weighting_by_leave_one_out(design, seconds)
+    coef = _nonnegative_fit(design, seconds, RESIDUAL_WEIGHTINGS[weighting])
     slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(2), [fallback_slope, 0.0]])
     slopes[active] = coef[1:]
     return (float(coef[0]), slopes[:families], slopes[families:families + 2], float(slopes[-2]),
-            float(slopes[-1]))
+            float(slopes[-1]), weighting)
 
 
 @dataclasses.dataclass
@@ -341,7 +373,8 @@ class CostModel:
     - `intercept`, `slope`: the line through all calibration points (seconds against priced
       operations); `family_slopes`, `boundary_slopes`, `lin_slope`, `loop_slope`,
       `family_intercept`: the fit per family, boundary, linearisation and loop operations (None:
-      `slope` for every family and no boundary, linearisation or loop term).
+      `slope` for every family and no boundary, linearisation or loop term); `weighting`: the
+      `RESIDUAL_WEIGHTINGS` entry the fit was made in.
     - `plain_seconds`: the no-antialiasing program's measured time (times are reported relative
       to it).
     - `fit_genomes`, `fit_seconds`: the calibration measurements.
@@ -365,6 +398,7 @@ class CostModel:
     boundary_slopes: np.ndarray | None = None
     lin_slope: float = 0.0
     loop_slope: float = 0.0
+    weighting: str = "relative"
 
     def seconds(self, genomes: Any) -> np.ndarray:
         if self.family_slopes is None:
@@ -392,10 +426,10 @@ class CostModel:
         slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
-        family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope = _fit_regressors(
-            costs, genomes, seconds, slope)
+        family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope, weighting = (
+            _fit_regressors(costs, genomes, seconds, slope))
         return cls(costs, float(intercept), float(slope), plain_seconds, list(genomes), seconds,
-                   family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope)
+                   family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope, weighting)
 
     def refit(self, genomes: Sequence[np.ndarray], seconds: Sequence[float]) -> "CostModel":
         """The model fitted to its calibration plus more measured genomes (for example the
@@ -410,6 +444,7 @@ class CostModel:
         predicted = self.seconds(np.stack(genomes))
         return {
             "count": len(genomes),
+            "weighting": self.weighting,
             "spearman": spearman(predicted, measured),
             "median_relative_error": float(np.median(np.abs(predicted - measured) / measured)),
             "measured_s": measured.tolist(),
