@@ -15,7 +15,9 @@ from smoothjax import FAMILIES, _cost
 from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
-from smoothjax.search._cost_model import RESIDUAL_WEIGHTINGS, _regressors, source_fingerprint
+from smoothjax.search._cost_model import (RESIDUAL_WEIGHTINGS, _calibration_design,
+                                          _held_out_predictions, _mean_log_error, _regressors,
+                                          source_fingerprint)
 from smoothjax.search._cost_model import _nonnegative_fit as fit_in_weighting
 from smoothjax.search._genetic import Operators, calibration_presets, mixed_genomes
 from smoothjax.search._search import MIXED_CALIBRATION_SEED
@@ -24,6 +26,13 @@ from ._scene import KEY, SIGMA_PX
 
 EXTRA = 6  # timed mixed individuals added to the presets in the split fits
 SPLITS = 20
+
+#: Scores of a weighting's leave-one-out predictions of the calibration (lower is better):
+#: the cost model's (`_weighting_by_leave_one_out`) and rank-based alternatives.
+LEAVE_ONE_OUT_SCORES = {
+    "log error": _mean_log_error,
+    "rank": lambda held, seconds: -spearman(held, seconds),
+}
 
 
 def commit_source(commit: str) -> str:
@@ -126,6 +135,27 @@ def _splits(cal, val, rng):
         yield fit, held
 
 
+def _leave_one_out_choices(costs, genomes, seconds, mixed, fitted, validation):
+    """Validation predictions of the weighting (of `fitted`: weighting -> model) that each
+    `LEAVE_ONE_OUT_SCORES` entry chooses on the calibration `genomes` (all, and the `mixed`
+    rows alone); prints the choices."""
+    design, _ = _calibration_design(costs, genomes)
+    held = _held_out_predictions(design, np.asarray(seconds, float))
+    chosen, choices = {}, []
+    for score_name, score in LEAVE_ONE_OUT_SCORES.items():
+        for rows_name, rows in (("every program", np.ones(len(seconds), bool)), ("mixed", mixed)):
+            if rows.sum() < 3:  # too few to rank
+                continue
+            scores = {w: score(h[rows], seconds[rows]) for w, h in held.items()}
+            best = min(scores.values())
+            weighting = next(w for w, v in scores.items() if v <= best + 1e-9)
+            chosen[f"  leave-one-out {score_name} on {rows_name}'s choice"] = (
+                fitted[weighting].seconds(validation))
+            choices.append(f"{score_name} on {rows_name}: {weighting}")
+    print(f"  leave-one-out choices ({mixed.sum()} mixed of {len(seconds)}): " + "; ".join(choices))
+    return chosen
+
+
 def _traced_ops(scene, costs, genomes, head):
     out = []
     for g in genomes:
@@ -183,14 +213,25 @@ def report(name: str, out, budget, trace: bool, source: str | None,
         print(f"  {label:50s} Spearman {found[label]:.3f}")
     on_validation = {"priced operations, table": costs.of(genomes[val])}
     if model is not None:  # what the search's validation measures, for this code's model
-        on_validation[f"this code's CostModel, calibrated as the search is ({model.weighting})"] = (
+        # (one label for every scene, so that the summary's mean is over all of them)
+        print(f"  this code's CostModel fits the search's calibration in {model.weighting} "
+              "residuals")
+        on_validation["this code's CostModel, calibrated as the search is"] = (
             model.seconds(genomes[val]))
-        # Its regressors on the same calibration in each residual weighting (the model chooses
-        # one by leave-one-out since the weightings were added; relative before).
-        every = _regressors(costs, genomes)
-        for weighing, power in RESIDUAL_WEIGHTINGS.items():
-            on_validation[f"  its regressors, same calibration, {weighing} residuals"] = _nonnegative_fit(
-                every, seconds, searched, power)[val]
+        # The same calibration in each residual weighting (the model chooses one by
+        # leave-one-out since the weightings were added; relative before), and the weighting
+        # each leave-one-out score would choose on every calibration program or on its mixed
+        # ones alone (the search's programs are mixed).
+        fitted = {w: CostModel.fit(costs, plain, list(genomes[searched]),
+                                   list(seconds[searched]), w) for w in RESIDUAL_WEIGHTINGS}
+        for weighting, fit in fitted.items():
+            on_validation[f"  same calibration, {weighting} residuals"] = fit.seconds(genomes[val])
+        # In hindsight: what a perfect choice of the weighting would reach.
+        on_validation["  same calibration, the weighting best on the validation"] = max(
+            (fit.seconds(genomes[val]) for fit in fitted.values()),
+            key=lambda predicted: spearman(predicted, seconds[val]))
+        on_validation.update(_leave_one_out_choices(costs, genomes[searched], seconds[searched],
+                                                    (mixed | bred)[searched], fitted, genomes[val]))
         # The frontier's timed programs, which the search picked for their predicted speed.
         other = ~(searched | val)
         if other.any():

@@ -840,3 +840,46 @@ def test_cost_model_weighs_residuals_as_leave_one_out_finds_best(noise, expected
         chosen[_weighting_by_leave_one_out(design, timed)] += 1
     assert set(chosen) <= set(RESIDUAL_WEIGHTINGS)
     assert chosen.most_common(1)[0][0] == expected, chosen
+
+
+@pytest.mark.parametrize("weighting", [None, "relative", "square root", "absolute"])
+def test_cost_model_fits_in_the_weighting_asked_for(weighting):
+    """`CostModel.fit(..., weighting=w)` fits in `w` (exact timings: every weighting recovers
+    the slopes), None chooses by leave-one-out; an unknown weighting is refused by name."""
+    import jax.numpy as jnp
+
+    from smoothjax.search import CostModel
+    from smoothjax.search._cost_model import RESIDUAL_WEIGHTINGS
+
+    costs = smoothjax.node_costs(lambda x: jnp.sin(x) * x, np.ones(8, np.float32), sigma=0.5)
+    genomes = [uniform_genome(2, f, correlation=c) for f in ("gaussian", "box", "none", "delta")
+               for c in ("zero", "affine")]
+    seconds = [float(1e-3 + 2e-5 * costs.by_family(g).sum() + 7e-5 * costs.linearisation(g))
+               for g in genomes]
+    model = CostModel.fit(costs, 1e-3, genomes, seconds, weighting)
+    assert model.weighting == (weighting or next(iter(RESIDUAL_WEIGHTINGS)))
+    assert model.lin_slope == pytest.approx(7e-5, rel=1e-6)
+    np.testing.assert_allclose(model.seconds(np.stack(genomes)), seconds, rtol=1e-6)
+    with pytest.raises(ValueError, match="unknown residual weighting 'squared'"):
+        CostModel.fit(costs, 1e-3, genomes, seconds, "squared")
+
+
+def test_held_out_predictions_refit_without_each_program():
+    """Each weighting's leave-one-out prediction of a program is the fit to the others: exact
+    on timings a non-negative model explains, and on noisy ones the refit without that row."""
+    from smoothjax.search._cost_model import (RESIDUAL_WEIGHTINGS, _held_out_predictions,
+                                              _nonnegative_fit)
+
+    rng = np.random.default_rng(3)
+    design = np.column_stack([np.ones(12), rng.uniform(0, 1, (12, 3)) * [10, 100, 1000]])
+    exact = design @ np.array([1.0, 2.0, 0.5, 0.01])
+    held = _held_out_predictions(design, exact)
+    assert list(held) == list(RESIDUAL_WEIGHTINGS)
+    for predicted in held.values():
+        np.testing.assert_allclose(predicted, exact, rtol=1e-8)
+    noisy = exact * np.exp(rng.normal(0, 0.3, 12))
+    for name, predicted in _held_out_predictions(design, noisy).items():
+        others = np.arange(12) != 5
+        refit = _nonnegative_fit(design[others], noisy[others], RESIDUAL_WEIGHTINGS[name])
+        assert predicted[5] == pytest.approx(design[5] @ refit, rel=1e-12)
+        assert not np.allclose(predicted, noisy, rtol=1e-3)  # the noise is not fitted away

@@ -306,6 +306,21 @@ def _nonnegative_fit(design: np.ndarray, seconds: np.ndarray, power: float) -> n
     return scipy.optimize.nnls(design / scale * weight[:, None], seconds * weight)[0] / scale
 
 
+def _held_out_predictions(design: np.ndarray, seconds: np.ndarray) -> dict[str, np.ndarray]:
+    """For each `RESIDUAL_WEIGHTINGS` entry, every calibration program's time predicted by the
+    fit in that weighting to all the other programs (leave one out)."""
+    count = len(seconds)
+    return {name: np.array([design[i] @ _nonnegative_fit(np.delete(design, i, 0),
+                                                         np.delete(seconds, i), power)
+                            for i in range(count)])
+            for name, power in RESIDUAL_WEIGHTINGS.items()}
+
+
+def _mean_log_error(predicted: np.ndarray, seconds: np.ndarray) -> float:
+    """The mean absolute log ratio of predicted to measured times."""
+    return float(np.mean(np.abs(np.log(np.maximum(predicted, 1e-12) / seconds))))
+
+
 def _weighting_by_leave_one_out(design: np.ndarray, seconds: np.ndarray) -> str:
     """The `RESIDUAL_WEIGHTINGS` entry whose fits to all calibration programs but one predict
     the one left out best: the least mean absolute log ratio of predicted to measured time
@@ -313,31 +328,35 @@ def _weighting_by_leave_one_out(design: np.ndarray, seconds: np.ndarray) -> str:
     count, unknowns = design.shape
     if count < unknowns + 2:
         return next(iter(RESIDUAL_WEIGHTINGS))
-    errors = {}
-    for name, power in RESIDUAL_WEIGHTINGS.items():
-        held = [design[i] @ _nonnegative_fit(np.delete(design, i, 0), np.delete(seconds, i), power)
-                for i in range(count)]
-        errors[name] = float(np.mean(np.abs(np.log(np.maximum(held, 1e-12) / seconds))))
+    errors = {name: _mean_log_error(held, seconds)
+              for name, held in _held_out_predictions(design, seconds).items()}
     least = min(errors.values())
     return next(name for name, error in errors.items() if error <= least + 1e-9)
 
 
-def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float):
+def _calibration_design(costs: NodeCosts, genomes: Any) -> tuple[np.ndarray, list[int]]:
+    """The cost model's least-squares design for calibration `genomes`: a column of ones and
+    the `_regressors` some genome has (returned with their indices)."""
+    x = _regressors(costs, np.stack(genomes))
+    active = [f for f in range(x.shape[1]) if np.any(x[:, f] > 0)]
+    return np.column_stack([np.ones(len(x))] + [x[:, f] for f in active]), active
+
+
+def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float,
+                    weighting: str | None = None):
     """Non-negative least squares of seconds on [1, every regressor some calibration genome
-    has], in the residual weighting chosen by leave-one-out (`RESIDUAL_WEIGHTINGS`); families
+    has], in `weighting` (None: the one chosen by leave-one-out, `RESIDUAL_WEIGHTINGS`); families
     and a linearisation without operations in any calibration genome get `fallback_slope`
     (priced operations like any others), absent boundaries and loops 0 (their operations are
     in the families' already, once). Returns (intercept, family slopes, boundary slopes,
     linearisation slope, loop slope, weighting), or (0, None, None, 0, 0, weighting) with fewer
     calibration points than unknowns."""
-    x = _regressors(costs, np.stack(genomes))
+    design, active = _calibration_design(costs, genomes)
     families = len(FAMILIES)
-    active = [f for f in range(x.shape[1]) if np.any(x[:, f] > 0)]
     if len(genomes) < len(active) + 1:
-        return 0.0, None, None, 0.0, 0.0, next(iter(RESIDUAL_WEIGHTINGS))
-    design = np.column_stack([np.ones(len(genomes))] + [x[:, f] for f in active])
+        return 0.0, None, None, 0.0, 0.0, weighting or next(iter(RESIDUAL_WEIGHTINGS))
     seconds = np.asarray(seconds, float)
-    weighting = _weighting_by_leave_one_out(design, seconds)
+    weighting = weighting or _weighting_by_leave_one_out(design, seconds)
     coef = _nonnegative_fit(design, seconds, RESIDUAL_WEIGHTINGS[weighting])
     slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(2), [fallback_slope, 0.0]])
     slopes[active] = coef[1:]
@@ -418,16 +437,20 @@ class CostModel:
 
     @classmethod
     def fit(cls, costs: NodeCosts, plain_seconds: float, genomes: Sequence[np.ndarray],
-            seconds: Sequence[float]) -> "CostModel":
+            seconds: Sequence[float], weighting: str | None = None) -> "CostModel":
         """The model fitted to measured `seconds` of `genomes` (no timing): the global line
-        (least squares, slope kept positive) and the per-family and boundary slopes."""
+        (least squares, slope kept positive) and the per-family and boundary slopes, in the
+        residual `weighting` (a `RESIDUAL_WEIGHTINGS` key; None: chosen by leave-one-out)."""
+        if weighting is not None and weighting not in RESIDUAL_WEIGHTINGS:
+            raise ValueError(f"CostModel.fit: unknown residual weighting {weighting!r}; the "
+                             f"weightings are {list(RESIDUAL_WEIGHTINGS)}")
         seconds = [float(x) for x in seconds]
         ops = costs.of(np.stack(genomes))
         slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
         family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope, weighting = (
-            _fit_regressors(costs, genomes, seconds, slope))
+            _fit_regressors(costs, genomes, seconds, slope, weighting))
         return cls(costs, float(intercept), float(slope), plain_seconds, list(genomes), seconds,
                    family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope, weighting)
 
