@@ -15,20 +15,34 @@ from smoothjax import FAMILIES, _cost
 from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
-from smoothjax.search._cost_model import (RESIDUAL_WEIGHTINGS, _calibration_design,
-                                          _held_out_predictions, _mean_log_error, _regressors,
+from smoothjax.search._cost_model import (RESIDUAL_WEIGHTINGS, _calibration_design, _regressors,
                                           source_fingerprint)
 from smoothjax.search._cost_model import _nonnegative_fit as fit_in_weighting
 from smoothjax.search._genetic import Operators, calibration_presets, mixed_genomes
 from smoothjax.search._search import MIXED_CALIBRATION_SEED
 
-from ._scene import KEY, SIGMA_PX
+from ._scene import KEY, SIGMA_PX, search_cache_folder
 
 EXTRA = 6  # timed mixed individuals added to the presets in the split fits
 SPLITS = 20
 
-#: Scores of a weighting's leave-one-out predictions of the calibration (lower is better):
-#: the cost model's (`_weighting_by_leave_one_out`) and rank-based alternatives.
+def held_out_predictions(design: np.ndarray, seconds: np.ndarray) -> dict[str, np.ndarray]:
+    """For each `RESIDUAL_WEIGHTINGS` entry, every calibration program's time predicted by the
+    fit in that weighting to all the other programs (leave one out)."""
+    return {name: np.array([design[i] @ fit_in_weighting(np.delete(design, i, 0),
+                                                         np.delete(seconds, i), power)
+                            for i in range(len(seconds))])
+            for name, power in RESIDUAL_WEIGHTINGS.items()}
+
+
+def _mean_log_error(predicted: np.ndarray, seconds: np.ndarray) -> float:
+    """The mean absolute log ratio of predicted to measured times."""
+    return float(np.mean(np.abs(np.log(np.maximum(predicted, 1e-12) / seconds))))
+
+
+#: Scores of a weighting's leave-one-out predictions of the calibration (lower is better): the
+#: log error, by which the cost model of commits 32b5e84 to 5796ebc chose its weighting, and a
+#: rank correlation.
 LEAVE_ONE_OUT_SCORES = {
     "log error": _mean_log_error,
     "rank": lambda held, seconds: -spearman(held, seconds),
@@ -62,9 +76,7 @@ def _measured(name, width, height, out, budget, source):
     record = out / "scenes" / f"{name}.json"
     search = json.loads(record.read_text())["search"] if record.exists() else {}
     stride = search.get("block_stride", 1)
-    # as `_scene._search_setup` names it (so do the programs compiled with the loop emitters)
-    folder = (f"{name}-{width}x{height}" + (f"-stride{stride}" if stride > 1 else "")
-              + ("-loop-emitters" if used_loop_emitters(search) else ""))
+    folder = search_cache_folder(name, width, height, stride, used_loop_emitters(search))
     cache = out / "cache" / folder / f"timings-{smoothjax.fingerprint(nodes)}.json"
     timer = StaticTimer(scene.fn, SIGMA_PX, (0, 1), head, nodes, cache_path=cache, source=source)
     plain = timer.cached_seconds(None)
@@ -140,7 +152,7 @@ def _leave_one_out_choices(costs, genomes, seconds, mixed, fitted, validation):
     `LEAVE_ONE_OUT_SCORES` entry chooses on the calibration `genomes` (all, and the `mixed`
     rows alone); prints the choices."""
     design, _ = _calibration_design(costs, genomes)
-    held = _held_out_predictions(design, np.asarray(seconds, float))
+    held = held_out_predictions(design, np.asarray(seconds, float))
     chosen, choices = {}, []
     for score_name, score in LEAVE_ONE_OUT_SCORES.items():
         for rows_name, rows in (("every program", np.ones(len(seconds), bool)), ("mixed", mixed)):
@@ -214,12 +226,12 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     on_validation = {"priced operations, table": costs.of(genomes[val])}
     if model is not None:  # what the search's validation measures, for this code's model
         # (one label for every scene, so that the summary's mean is over all of them)
-        print(f"  this code's CostModel fits the search's calibration in {model.weighting} "
-              "residuals")
+        print(f"  this code's CostModel's residual weighting: {model.weighting}")
         on_validation["this code's CostModel, calibrated as the search is"] = (
             model.seconds(genomes[val]))
-        # The same calibration in each residual weighting (the model chooses one by
-        # leave-one-out since the weightings were added; relative before), and the weighting
+        # The same calibration in each residual weighting (the model averages their fits,
+        # `AVERAGED`; from 32b5e84 to 5796ebc it chose one by leave-one-out, before that it
+        # fitted relative residuals), and the weighting
         # each leave-one-out score would choose on every calibration program or on its mixed
         # ones alone (the search's programs are mixed).
         fitted = {w: CostModel.fit(costs, plain, list(genomes[searched]),

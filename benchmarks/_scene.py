@@ -207,6 +207,14 @@ def search_stride(noaa_ms: float, budget: Budget, blocks: int) -> int:
     return int(min(blocks, np.ceil(noaa_ms / budget.strided_frame_ms)))
 
 
+def search_cache_folder(name: str, width: int, height: int, stride: int,
+                        loop_emitters: bool) -> str:
+    """The folder of a scene's search cache (timings, checkpoints): one per frame size, block
+    stride and code generator, since their timings are of different programs."""
+    return (f"{name}-{width}x{height}" + (f"-stride{stride}" if stride > 1 else "")
+            + ("-loop-emitters" if loop_emitters else ""))
+
+
 def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], stride: int, *,
                   compile_early: bool):
     """`prepare` for the scene's search; `compile_early` where a search will evaluate a
@@ -214,12 +222,11 @@ def _search_setup(bench: SceneBench, ts, cache: Path, measured: list[Variant], s
     train = (jnp.asarray(ts.x), jnp.asarray(ts.y), jnp.asarray(ts.t))
     target = tuple(jnp.asarray(ts.ground_truth[:, c]) for c in range(3))
     gx, gy = pixel_grid(bench.width, bench.height)
-    size = (f"{bench.width}x{bench.height}" + (f"-stride{stride}" if stride > 1 else "")
-            + ("-loop-emitters" if bench.search_options else ""))
     return prepare(
         bench.fn, (SIGMA_PX, SIGMA_PX), train, argnums=(0, 1), target=target,
         loss=clipped_rmse, time_args=(gx, gy, jnp.zeros_like(gx)), key=KEY,
-        cache_dir=cache / f"{bench.name}-{size}",
+        cache_dir=cache / search_cache_folder(bench.name, bench.width, bench.height, stride,
+                                              bool(bench.search_options)),
         timing_runs=bench.budget.timing_runs,
         frame=lambda fn: bench.search_frame(fn, block_stride=stride),
         calibration=bench.budget.calibration, mixed_calibration=bench.budget.mixed_calibration,

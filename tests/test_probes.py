@@ -4,6 +4,7 @@ and a wrong scene name is a usage error before any work starts (not a traceback 
 import importlib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import benchmarks
@@ -39,3 +40,25 @@ def test_a_probe_refuses_an_unknown_scene_by_name(probe, capsys):
     assert stopped.value.code == 2
     error = capsys.readouterr().err
     assert "invalid choice: 'no_such_scene'" in error and "bricks_ripples" in error
+
+
+def test_held_out_predictions_refit_without_each_program():
+    """The cost probe's leave-one-out: each weighting's prediction of a program is the fit to
+    the others, exact on timings a non-negative model explains, and on noisy ones the refit
+    without that row."""
+    from benchmarks._cost_probe import held_out_predictions
+    from smoothjax.search._cost_model import RESIDUAL_WEIGHTINGS, _nonnegative_fit
+
+    rng = np.random.default_rng(3)
+    design = np.column_stack([np.ones(12), rng.uniform(0, 1, (12, 3)) * [10, 100, 1000]])
+    exact = design @ np.array([1.0, 2.0, 0.5, 0.01])
+    held = held_out_predictions(design, exact)
+    assert list(held) == list(RESIDUAL_WEIGHTINGS)
+    for predicted in held.values():
+        np.testing.assert_allclose(predicted, exact, rtol=1e-8)
+    noisy = exact * np.exp(rng.normal(0, 0.3, 12))
+    for name, predicted in held_out_predictions(design, noisy).items():
+        others = np.arange(12) != 5
+        refit = _nonnegative_fit(design[others], noisy[others], RESIDUAL_WEIGHTINGS[name])
+        assert predicted[5] == pytest.approx(design[5] @ refit, rel=1e-12)
+        assert not np.allclose(predicted, noisy, rtol=1e-3)  # the noise is not fitted away

@@ -1,7 +1,6 @@
 """The genetic search: operators, Pareto tools, determinism, resumption after kill -9, sharding
 over simulated devices, the cost model."""
 
-import collections
 import dataclasses
 import inspect
 import json
@@ -820,66 +819,33 @@ def test_prepare_compiles_the_population_program_early_only_when_asked(early, mo
     assert captured["compile_early"] is True
 
 
-@pytest.mark.parametrize("noise, expected", [("multiplicative", "relative"), ("additive", "absolute")])
-def test_cost_model_weighs_residuals_as_leave_one_out_finds_best(noise, expected):
-    """Of the residual weightings, leave-one-out picks relative residuals most often where the
-    timings' noise is proportional to the time, absolute ones where it is the same size for
-    every program (40 seeded calibrations of 20 programs over three decades of time); exact
-    timings are fitted exactly, in the first weighting (ties)."""
-    from smoothjax.search._cost_model import RESIDUAL_WEIGHTINGS, _weighting_by_leave_one_out
-
-    chosen = collections.Counter()
-    for seed in range(40):
-        rng = np.random.default_rng(seed)
-        design = np.column_stack([np.ones(20), rng.uniform(0, 1, (20, 3)) ** 3 * [10, 100, 1000]])
-        exact = design @ np.ones(4)
-        if seed == 0:
-            assert _weighting_by_leave_one_out(design, exact) == next(iter(RESIDUAL_WEIGHTINGS))
-        timed = (exact * np.exp(rng.normal(0, 0.2, 20)) if noise == "multiplicative"
-                 else np.maximum(exact + rng.normal(0, 20, 20), 0.1 * exact))
-        chosen[_weighting_by_leave_one_out(design, timed)] += 1
-    assert set(chosen) <= set(RESIDUAL_WEIGHTINGS)
-    assert chosen.most_common(1)[0][0] == expected, chosen
-
-
-@pytest.mark.parametrize("weighting", [None, "relative", "square root", "absolute"])
+@pytest.mark.parametrize("weighting", [None, "relative", "square root", "absolute", "averaged"])
 def test_cost_model_fits_in_the_weighting_asked_for(weighting):
     """`CostModel.fit(..., weighting=w)` fits in `w` (exact timings: every weighting recovers
-    the slopes), None chooses by leave-one-out; an unknown weighting is refused by name."""
+    the slopes); by default it averages the weightings' fits, whose predictions on noisy
+    timings are then the mean of theirs; an unknown weighting is refused by name."""
     import jax.numpy as jnp
 
     from smoothjax.search import CostModel
-    from smoothjax.search._cost_model import RESIDUAL_WEIGHTINGS
+    from smoothjax.search._cost_model import AVERAGED, RESIDUAL_WEIGHTINGS
 
     costs = smoothjax.node_costs(lambda x: jnp.sin(x) * x, np.ones(8, np.float32), sigma=0.5)
     genomes = [uniform_genome(2, f, correlation=c) for f in ("gaussian", "box", "none", "delta")
                for c in ("zero", "affine")]
     seconds = [float(1e-3 + 2e-5 * costs.by_family(g).sum() + 7e-5 * costs.linearisation(g))
                for g in genomes]
-    model = CostModel.fit(costs, 1e-3, genomes, seconds, weighting)
-    assert model.weighting == (weighting or next(iter(RESIDUAL_WEIGHTINGS)))
+    fit = (lambda s: CostModel.fit(costs, 1e-3, genomes, s)) if weighting is None else (
+        lambda s: CostModel.fit(costs, 1e-3, genomes, s, weighting))
+    model = fit(seconds)
+    assert model.weighting == (weighting or AVERAGED)
     assert model.lin_slope == pytest.approx(7e-5, rel=1e-6)
     np.testing.assert_allclose(model.seconds(np.stack(genomes)), seconds, rtol=1e-6)
+    noisy = list(np.asarray(seconds) * np.exp(np.random.default_rng(0).normal(0, 0.3, len(seconds))))
+    each = [CostModel.fit(costs, 1e-3, genomes, noisy, w).seconds(np.stack(genomes))
+            for w in RESIDUAL_WEIGHTINGS]
+    if model.weighting == AVERAGED:
+        np.testing.assert_allclose(fit(noisy).seconds(np.stack(genomes)), np.mean(each, axis=0),
+                                   rtol=1e-9)
+        assert not np.allclose(each[0], each[2], rtol=1e-3)  # the weightings do differ here
     with pytest.raises(ValueError, match="unknown residual weighting 'squared'"):
         CostModel.fit(costs, 1e-3, genomes, seconds, "squared")
-
-
-def test_held_out_predictions_refit_without_each_program():
-    """Each weighting's leave-one-out prediction of a program is the fit to the others: exact
-    on timings a non-negative model explains, and on noisy ones the refit without that row."""
-    from smoothjax.search._cost_model import (RESIDUAL_WEIGHTINGS, _held_out_predictions,
-                                              _nonnegative_fit)
-
-    rng = np.random.default_rng(3)
-    design = np.column_stack([np.ones(12), rng.uniform(0, 1, (12, 3)) * [10, 100, 1000]])
-    exact = design @ np.array([1.0, 2.0, 0.5, 0.01])
-    held = _held_out_predictions(design, exact)
-    assert list(held) == list(RESIDUAL_WEIGHTINGS)
-    for predicted in held.values():
-        np.testing.assert_allclose(predicted, exact, rtol=1e-8)
-    noisy = exact * np.exp(rng.normal(0, 0.3, 12))
-    for name, predicted in _held_out_predictions(design, noisy).items():
-        others = np.arange(12) != 5
-        refit = _nonnegative_fit(design[others], noisy[others], RESIDUAL_WEIGHTINGS[name])
-        assert predicted[5] == pytest.approx(design[5] @ refit, rel=1e-12)
-        assert not np.allclose(predicted, noisy, rtol=1e-3)  # the noise is not fitted away

@@ -292,9 +292,18 @@ def _regressors(costs: NodeCosts, genomes: Any) -> np.ndarray:
 #: order as much as the slow ones'; on bricks, whose uniform presets but Monte Carlo's all run
 #: within 1.1x no AA, they fitted a model that ranked the search's mixed programs at Spearman
 #: 0.04, the square-root weighting at 0.91, absolute residuals at 0.91 (checkerboard_bumps:
-#: 0.975, 0.976, 0.947). Each calibration gets the weighting whose leave-one-out predictions of
-#: its own programs are closest in log time (`_weighting_by_leave_one_out`).
+#: 0.975, 0.976, 0.947). No weighting is best on every scene, and choosing one per calibration
+#: by leave-one-out did no better than relative residuals for all (README), so the model
+#: averages the three fits (`AVERAGED`).
 RESIDUAL_WEIGHTINGS = {"relative": 1.0, "square root": 0.5, "absolute": 0.0}
+
+#: The cost model's default fit: the mean of the coefficients of the `RESIDUAL_WEIGHTINGS`
+#: fits (a linear model, whose predictions are the mean of theirs). Replayed on the 21 scenes'
+#: timings of one benchmark run it ranked the search's programs at a mean Spearman of 0.932
+#: (16 scenes at 0.9 or more, the lowest 0.858), against 0.916 (16, lowest 0.599) for relative
+#: residuals, 0.927 (14, 0.858) for the square root, 0.918 (16, 0.776) for absolute ones and
+#: 0.914 (16, 0.599) for the choice by leave-one-out (README).
+AVERAGED = "averaged"
 
 
 def _nonnegative_fit(design: np.ndarray, seconds: np.ndarray, power: float) -> np.ndarray:
@@ -306,32 +315,13 @@ def _nonnegative_fit(design: np.ndarray, seconds: np.ndarray, power: float) -> n
     return scipy.optimize.nnls(design / scale * weight[:, None], seconds * weight)[0] / scale
 
 
-def _held_out_predictions(design: np.ndarray, seconds: np.ndarray) -> dict[str, np.ndarray]:
-    """For each `RESIDUAL_WEIGHTINGS` entry, every calibration program's time predicted by the
-    fit in that weighting to all the other programs (leave one out)."""
-    count = len(seconds)
-    return {name: np.array([design[i] @ _nonnegative_fit(np.delete(design, i, 0),
-                                                         np.delete(seconds, i), power)
-                            for i in range(count)])
-            for name, power in RESIDUAL_WEIGHTINGS.items()}
-
-
-def _mean_log_error(predicted: np.ndarray, seconds: np.ndarray) -> float:
-    """The mean absolute log ratio of predicted to measured times."""
-    return float(np.mean(np.abs(np.log(np.maximum(predicted, 1e-12) / seconds))))
-
-
-def _weighting_by_leave_one_out(design: np.ndarray, seconds: np.ndarray) -> str:
-    """The `RESIDUAL_WEIGHTINGS` entry whose fits to all calibration programs but one predict
-    the one left out best: the least mean absolute log ratio of predicted to measured time
-    (within rounding: the first). Relative when there are too few programs to leave one out."""
-    count, unknowns = design.shape
-    if count < unknowns + 2:
-        return next(iter(RESIDUAL_WEIGHTINGS))
-    errors = {name: _mean_log_error(held, seconds)
-              for name, held in _held_out_predictions(design, seconds).items()}
-    least = min(errors.values())
-    return next(name for name, error in errors.items() if error <= least + 1e-9)
+def _fit_in(design: np.ndarray, seconds: np.ndarray, weighting: str) -> np.ndarray:
+    """`_nonnegative_fit`'s coefficients in a `RESIDUAL_WEIGHTINGS` entry, or for `AVERAGED`
+    the mean of all of theirs."""
+    if weighting == AVERAGED:
+        return np.mean([_nonnegative_fit(design, seconds, power)
+                        for power in RESIDUAL_WEIGHTINGS.values()], axis=0)
+    return _nonnegative_fit(design, seconds, RESIDUAL_WEIGHTINGS[weighting])
 
 
 def _calibration_design(costs: NodeCosts, genomes: Any) -> tuple[np.ndarray, list[int]]:
@@ -343,9 +333,9 @@ def _calibration_design(costs: NodeCosts, genomes: Any) -> tuple[np.ndarray, lis
 
 
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float,
-                    weighting: str | None = None):
+                    weighting: str = AVERAGED):
     """Non-negative least squares of seconds on [1, every regressor some calibration genome
-    has], in `weighting` (None: the one chosen by leave-one-out, `RESIDUAL_WEIGHTINGS`); families
+    has], in `weighting` (`_fit_in`); families
     and a linearisation without operations in any calibration genome get `fallback_slope`
     (priced operations like any others), absent boundaries and loops 0 (their operations are
     in the families' already, once). Returns (intercept, family slopes, boundary slopes,
@@ -354,10 +344,9 @@ def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float,
     design, active = _calibration_design(costs, genomes)
     families = len(FAMILIES)
     if len(genomes) < len(active) + 1:
-        return 0.0, None, None, 0.0, 0.0, weighting or next(iter(RESIDUAL_WEIGHTINGS))
+        return 0.0, None, None, 0.0, 0.0, weighting
     seconds = np.asarray(seconds, float)
-    weighting = weighting or _weighting_by_leave_one_out(design, seconds)
-    coef = _nonnegative_fit(design, seconds, RESIDUAL_WEIGHTINGS[weighting])
+    coef = _fit_in(design, seconds, weighting)
     slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(2), [fallback_slope, 0.0]])
     slopes[active] = coef[1:]
     return (float(coef[0]), slopes[:families], slopes[families:families + 2], float(slopes[-2]),
@@ -393,7 +382,7 @@ class CostModel:
       operations); `family_slopes`, `boundary_slopes`, `lin_slope`, `loop_slope`,
       `family_intercept`: the fit per family, boundary, linearisation and loop operations (None:
       `slope` for every family and no boundary, linearisation or loop term); `weighting`: the
-      `RESIDUAL_WEIGHTINGS` entry the fit was made in.
+      `RESIDUAL_WEIGHTINGS` entry the fit was made in, or `AVERAGED`.
     - `plain_seconds`: the no-antialiasing program's measured time (times are reported relative
       to it).
     - `fit_genomes`, `fit_seconds`: the calibration measurements.
@@ -417,7 +406,7 @@ class CostModel:
     boundary_slopes: np.ndarray | None = None
     lin_slope: float = 0.0
     loop_slope: float = 0.0
-    weighting: str = "relative"
+    weighting: str = AVERAGED
 
     def seconds(self, genomes: Any) -> np.ndarray:
         if self.family_slopes is None:
@@ -437,13 +426,14 @@ class CostModel:
 
     @classmethod
     def fit(cls, costs: NodeCosts, plain_seconds: float, genomes: Sequence[np.ndarray],
-            seconds: Sequence[float], weighting: str | None = None) -> "CostModel":
+            seconds: Sequence[float], weighting: str = AVERAGED) -> "CostModel":
         """The model fitted to measured `seconds` of `genomes` (no timing): the global line
         (least squares, slope kept positive) and the per-family and boundary slopes, in the
-        residual `weighting` (a `RESIDUAL_WEIGHTINGS` key; None: chosen by leave-one-out)."""
-        if weighting is not None and weighting not in RESIDUAL_WEIGHTINGS:
+        residual `weighting` (a `RESIDUAL_WEIGHTINGS` key, or `AVERAGED`: the mean of their
+        fits)."""
+        if weighting != AVERAGED and weighting not in RESIDUAL_WEIGHTINGS:
             raise ValueError(f"CostModel.fit: unknown residual weighting {weighting!r}; the "
-                             f"weightings are {list(RESIDUAL_WEIGHTINGS)}")
+                             f"weightings are {[*RESIDUAL_WEIGHTINGS, AVERAGED]}")
         seconds = [float(x) for x in seconds]
         ops = costs.of(np.stack(genomes))
         slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)
@@ -458,7 +448,7 @@ class CostModel:
         """The model fitted to its calibration plus more measured genomes (for example the
         frontier's, as they are timed)."""
         return self.fit(self.costs, self.plain_seconds, list(self.fit_genomes) + list(genomes),
-                        list(self.fit_seconds) + list(seconds))
+                        list(self.fit_seconds) + list(seconds), self.weighting)
 
     def validate(self, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> dict[str, Any]:
         """Real timings of `genomes` against the predictions: Spearman's rank correlation and
