@@ -26,6 +26,7 @@ from ._scene import KEY, SIGMA_PX, search_cache_folder
 EXTRA = 6  # timed mixed individuals added to the presets in the split fits
 SPLITS = 20
 
+
 def held_out_predictions(design: np.ndarray, seconds: np.ndarray) -> dict[str, np.ndarray]:
     """For each `RESIDUAL_WEIGHTINGS` entry, every calibration program's time predicted by the
     fit in that weighting to all the other programs (leave one out)."""
@@ -231,9 +232,8 @@ def report(name: str, out, budget, trace: bool, source: str | None,
             model.seconds(genomes[val]))
         # The same calibration in each residual weighting (the model averages their fits,
         # `AVERAGED`; from 32b5e84 to 5796ebc it chose one by leave-one-out, before that it
-        # fitted relative residuals), and the weighting
-        # each leave-one-out score would choose on every calibration program or on its mixed
-        # ones alone (the search's programs are mixed).
+        # fitted relative residuals), and the weighting each leave-one-out score would choose
+        # on every calibration program or on its mixed ones alone (the search's are mixed).
         fitted = {w: CostModel.fit(costs, plain, list(genomes[searched]),
                                    list(seconds[searched]), w) for w in RESIDUAL_WEIGHTINGS}
         for weighting, fit in fitted.items():

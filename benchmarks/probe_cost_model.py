@@ -11,8 +11,9 @@ fitted models the median relative error of their predictions), of
   mixed programs of `prepare` and the search's own individuals it refitted with, from its
   checkpoint), what the search's validation would report with this code, the same
   calibration fitted in each residual weighting (`RESIDUAL_WEIGHTINGS`), and the weighting
-  that each leave-one-out score (`_cost_probe.LEAVE_ONE_OUT_SCORES`: the model's log error and
-  a rank correlation, on every calibration program and on its mixed ones alone) would choose;
+  that each leave-one-out score (`_cost_probe.LEAVE_ONE_OUT_SCORES`: the log error the model
+  chose by from 32b5e84 to 5796ebc, and a rank correlation; on every calibration program and
+  on its mixed ones alone) would choose, and the weighting best in hindsight;
 - the priced operations alone (no fit), from the per-node table and, with `--trace`, from each
   program's own jaxpr before and after dead-code elimination (about a second per program);
 - least-squares fits with non-negative slopes, per family (the search's regressors) and with
