@@ -15,8 +15,8 @@ from smoothjax import FAMILIES, _cost
 from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
-from smoothjax.search._cost_model import (RESIDUAL_WEIGHTINGS, _calibration_design, _regressors,
-                                          source_fingerprint)
+from smoothjax.search._cost_model import (AVERAGED, RESIDUAL_WEIGHTINGS, _calibration_design,
+                                          _fit_in, _regressors, source_fingerprint)
 from smoothjax.search._cost_model import _nonnegative_fit as fit_in_weighting
 from smoothjax.search._genetic import Operators, calibration_presets, mixed_genomes
 from smoothjax.search._search import MIXED_CALIBRATION_SEED
@@ -169,6 +169,65 @@ def _leave_one_out_choices(costs, genomes, seconds, mixed, fitted, validation):
     return chosen
 
 
+#: Classes of primitives whose operations the price-class study counts apart: the scalar libm
+#: calls of XLA:CPU (`cpu-performance.md`: jnp.sin is not vectorised), its vectorised
+#: transcendental functions, and the rest (arithmetic, comparisons, selections, sqrt, div).
+PRICE_CLASSES = {
+    "scalar libm": ("sin", "cos", "tan", "atan2"),
+    "vectorised transcendental": ("exp", "exp2", "expm1", "log", "log1p", "log2", "pow", "erf",
+                                  "erfc", "erf_inv", "tanh", "logistic", "sinh", "cosh", "cbrt"),
+}
+
+
+def _class_costs(scene, head) -> dict[str, "_cost.NodeCosts"]:
+    """The scene's node costs counting each `PRICE_CLASSES` entry alone (table prices inside
+    the class, nothing outside), and the rest of the primitives as "arithmetic"."""
+    listed = {name for members in PRICE_CLASSES.values() for name in members}
+    only = {label: (lambda name, m=members: _cost.table_price(name) if name in m else 0.0)
+            for label, members in PRICE_CLASSES.items()}
+    only["arithmetic"] = lambda name: 0.0 if name in listed else _cost.table_price(name)
+    return {label: smoothjax.node_costs(scene.fn, *head, sigma=(SIGMA_PX, SIGMA_PX),
+                                        argnums=(0, 1), price_of=price_of)
+            for label, price_of in only.items()}
+
+
+def _averaged_fit(x, y, fit):
+    """`CostModel`'s averaged fit (`AVERAGED`) of `y` on an intercept and the columns of `x`
+    that some row of `fit` has, on the rows `fit`; predictions for every row."""
+    active = np.flatnonzero(np.any(x[fit] > 0, axis=0))
+    design = np.hstack([np.ones((len(x), 1)), x[:, active]])
+    return design @ _fit_in(design[fit], y[fit], AVERAGED)
+
+
+def price_class_study(scene, head, costs, genomes, seconds, searched, val) -> dict[str, float]:
+    """Whether the cost model's regressors lose the ranking by pricing every primitive class
+    with one table: validation Spearman of averaged fits (calibrated as the search is, on
+    `searched`; and each validation program left out of a fit to every other timed program)
+    with this code's regressors, with the three class totals added, with the class totals in
+    place of the family sums, and with each family's node count added; prints them."""
+    by_class = _class_costs(scene, head)
+    totals = np.stack([c.of(genomes) for c in by_class.values()], axis=-1)
+    base = _regressors(costs, genomes)
+    families = len(FAMILIES)
+    node_counts = np.stack([(genomes[..., 0] == f).sum(axis=-1) for f in range(families)], -1)
+    variants = {"this code's regressors": base,
+                "+ class totals": np.hstack([base, totals]),
+                "class totals instead of family sums": np.hstack([totals, base[:, families:]]),
+                "+ node counts per family": np.hstack([base, node_counts])}
+    found = {}
+    for label, x in variants.items():
+        calibrated = _averaged_fit(x, seconds, searched)[val]
+        held = np.array([_averaged_fit(x, seconds, np.arange(len(seconds)) != i)[i]
+                         for i in np.flatnonzero(val)])
+        for how, predicted in (("calibrated as the search is", calibrated),
+                               ("leave one out of every timed program", held)):
+            key = f"price classes: {label}, {how}"
+            found[key] = spearman(predicted, seconds[val])
+            print(f"  {key:85s} Spearman {found[key]:.3f}, median relative error "
+                  f"{np.median(np.abs(predicted / seconds[val] - 1)):.3f}")
+    return found
+
+
 def _traced_ops(scene, costs, genomes, head):
     out = []
     for g in genomes:
@@ -200,9 +259,10 @@ def _list_programs(costs, plain, rows, model) -> None:
 
 
 def report(name: str, out, budget, trace: bool, source: str | None,
-           programs: bool = False) -> dict[str, float]:
+           programs: bool = False, classes: bool = False) -> dict[str, float]:
     """Print (and return) the Spearman correlations of the module docstring of
-    `probe_cost_model` (with `programs`, first the list of timed programs)."""
+    `probe_cost_model` (with `programs`, first the list of timed programs; with `classes`,
+    only the `price_class_study`)."""
     scene, head, costs, plain, rows = _measured(name, 480, 320, out, budget, source)
     groups = np.array([r[0] for r in rows])
     genomes = np.stack([r[1] for r in rows])
@@ -218,6 +278,8 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {bred.sum()} bred, {val.sum()} "
           f"validation and {(~cal & ~val & ~mixed & ~bred).sum()} other timed programs; validation times "
           f"{seconds[val].min() / plain:.1f}x-{seconds[val].max() / plain:.1f}x no AA")
+    if classes:
+        return price_class_study(scene, head, costs, genomes, seconds, searched, val)
     found = {}
     record = out / "scenes" / f"{name}.json"
     if record.exists():

@@ -56,13 +56,18 @@ _EXACT_MEAN = {FAMILIES.index(f): _LINEAR + ("select_n",) for f in ("gaussian", 
 _ZERO, _AFFINE = CORRELATION_INDEX["zero"], CORRELATION_INDEX["affine"]
 
 
-def _price(eqn: Any) -> float:
+def table_price(primitive: str) -> float:
+    """The price of one output element of a primitive: `PRICES`, 1 for the rest."""
+    return PRICES.get(primitive, 1.0)
+
+
+def _price(eqn: Any, price_of: Callable[[str], float] = table_price) -> float:
     name = eqn.primitive.name
     if name in _FREE:
         return 0.0
     elements = sum(int(np.prod(v.aval.shape, dtype=np.int64)) for v in eqn.outvars
                    if hasattr(v.aval, "shape"))
-    return PRICES.get(name, 1.0) * max(elements, 1)
+    return price_of(name) * max(elements, 1)
 
 
 def _subjaxprs(eqn: Any):
@@ -77,26 +82,27 @@ def _subjaxprs(eqn: Any):
 
 
 def attribute(jaxpr: Any, owner: int | None, costs: dict, loops: int = 1,
-              in_while: bool = False) -> None:
+              in_while: bool = False, price_of: Callable[[str], float] = table_price) -> None:
     """Add every equation's price to the node whose scope it is in: key `i` for node i's rule,
     `("lin", i)` for its linearisation (sub-jaxprs inherit the scope of the equation that calls
     them); unscoped work goes to key None. A scan's body counts once per step; a while loop's
     trip count is not known when tracing, so its body counts once, and a node rule's share of
-    it goes to key `("while", i)` as well (`NodeCosts.looped`)."""
+    it goes to key `("while", i)` as well (`NodeCosts.looped`). `price_of`: a primitive's
+    price per output element (`table_price`)."""
     for eqn in jaxpr.eqns:
         match = _SCOPE.search(str(eqn.source_info.name_stack))
         if match:
             node = int(match.group(2)) if match.group(1) == "node" else ("lin", int(match.group(2)))
         else:
             node = owner
-        price = _price(eqn) * loops
+        price = _price(eqn, price_of) * loops
         costs[node] = costs.get(node, 0.0) + price
         if in_while and isinstance(node, int):
             costs[("while", node)] = costs.get(("while", node), 0.0) + price
         name = eqn.primitive.name
         inner_loops = loops * int(eqn.params.get("length", 1)) if name == "scan" else loops
         for inner in _subjaxprs(eqn):
-            attribute(inner, node, costs, inner_loops, in_while or name == "while")
+            attribute(inner, node, costs, inner_loops, in_while or name == "while", price_of)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -356,10 +362,13 @@ def _fill_untraced(table: np.ndarray, node_list: Sequence) -> None:
 
 
 def node_costs(
-    fun: Callable, *example_args: Any, sigma: Any, argnums: int | Sequence[int] = 0, **kwargs: Any
+    fun: Callable, *example_args: Any, sigma: Any, argnums: int | Sequence[int] = 0,
+    price_of: Callable[[str], float] = table_price, **kwargs: Any
 ) -> NodeCosts:
     """Price every node under every family (and count) by tracing the static program once per
-    (family, count) with all nodes in that family.
+    (family, count) with all nodes in that family. `price_of` prices one output element of a
+    primitive by its name (default `table_price`; structural primitives are free whatever it
+    says): a study can count one class of primitives alone.
 
     **Returns:** a `NodeCosts` table.
 
@@ -381,7 +390,7 @@ def node_costs(
     for f, family in enumerate(FAMILIES):
         for c in _TRACED_COUNTS.get(family, (SAMPLE_COUNTS.index(8),)):
             policy = Policy.uniform(family, n=SAMPLE_COUNTS[c])
-            costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy)
+            costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy, price_of)
             base_values.append(costs.pop(None, 0.0))
             counts = [c] if family in _TRACED_COUNTS else slice(None)  # without counts: all
             table[:, f, counts] = _per_node(costs, n, lambda i: i, sizes)[:, None]
@@ -396,7 +405,7 @@ def node_costs(
         gene = (g, CORRELATION_INDEX[mode], SAMPLE_COUNTS.index(8))
         policy = Policy.from_genome(node_list, np.tile(np.asarray(gene, np.int32), (n, 1)),
                                     rho=np.full(n, 0.5, np.float32))
-        costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy)
+        costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy, price_of)
         rule = _per_node(costs, n, lambda i: i, sizes)
         correlated[:, CORRELATION_INDEX[mode]] = np.maximum(rule - table[:, g, SAMPLE_COUNTS.index(8)], 0.0)
         if mode == "affine":
@@ -411,7 +420,7 @@ def _per_node(costs: dict, n: int, key: Callable[[int], Any], sizes: np.ndarray)
     return np.array([costs.get(key(i), 0.0) for i in range(n)]) / sizes
 
 
-def _traced_costs(fun, args, kwargs, sigma, argnums, policy) -> dict:
+def _traced_costs(fun, args, kwargs, sigma, argnums, policy, price_of) -> dict:
     from . import _api
 
     prep = _api._Prepared(fun, sigma, argnums, args, kwargs)
@@ -422,5 +431,5 @@ def _traced_costs(fun, args, kwargs, sigma, argnums, policy) -> dict:
 
     closed = jax.make_jaxpr(run)(*prep.flat)
     costs: dict = {}
-    attribute(closed.jaxpr, None, costs)
+    attribute(closed.jaxpr, None, costs, price_of=price_of)
     return costs

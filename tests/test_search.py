@@ -293,6 +293,33 @@ def _fan_costs():
     return costs
 
 
+def test_node_costs_price_classes_partition_the_table():
+    """`node_costs(price_of=...)` prices what it is told: counting the sines alone, the others
+    alone, the tables (and linearisations, correlation surcharges, base) add up to the default
+    one's, and the sine node's Gaussian rule has sines while the exp node's has none."""
+    import jax.numpy as jnp
+
+    from smoothjax import _cost
+
+    def f(x):
+        e = jnp.exp(x)
+        return jnp.sin(e) * jnp.cos(e)
+
+    def only(members, inside):
+        return lambda name: _cost.table_price(name) if (name in members) == inside else 0.0
+
+    x = np.ones(4, np.float32)
+    full = smoothjax.node_costs(f, x, sigma=0.5)
+    sines, rest = (smoothjax.node_costs(f, x, sigma=0.5, price_of=only({"sin"}, inside))
+                   for inside in (True, False))
+    for field in ("table", "lin", "correlated", "base"):
+        np.testing.assert_allclose(getattr(sines, field) + getattr(rest, field),
+                                   getattr(full, field), rtol=1e-12)
+    gaussian = smoothjax.FAMILIES.index("gaussian")
+    assert sines.table[1, gaussian, 0] > 0 and sines.table[0, gaussian, 0] == 0
+    assert rest.table[0, gaussian, 0] > 0
+
+
 def _genome(*genes):
     return np.array([[smoothjax.FAMILIES.index(f), 0, c] for f, c in genes], np.int32)
 
