@@ -8,6 +8,7 @@ import tarfile
 import jax
 import jax.numpy as jnp
 import numpy as np
+import scipy.optimize
 from jax._src.interpreters import partial_eval as pe  # dce_jaxpr: no public equivalent
 
 import smoothjax
@@ -191,20 +192,48 @@ def _class_costs(scene, head) -> dict[str, "_cost.NodeCosts"]:
             for label, price_of in only.items()}
 
 
-def _averaged_fit(x, y, fit):
+def _averaged_fit(x, y, fit, shrink=0.0, prior=None):
     """`CostModel`'s averaged fit (`AVERAGED`) of `y` on an intercept and the columns of `x`
-    that some row of `fit` has, on the rows `fit`; predictions for every row."""
+    that some row of `fit` has, on the rows `fit`; predictions for every row. With `shrink`
+    > 0, each slope is pulled toward its `prior` by a penalty row weighing `shrink` times the
+    column's own (weighted) data; an absent column gets its prior."""
     active = np.flatnonzero(np.any(x[fit] > 0, axis=0))
     design = np.hstack([np.ones((len(x), 1)), x[:, active]])
-    return design @ _fit_in(design[fit], y[fit], AVERAGED)
+    if shrink == 0:
+        return design @ _fit_in(design[fit], y[fit], AVERAGED)
+    coef = np.mean([_shrunk_fit(design[fit], y[fit], power, shrink, prior[active])
+                    for power in RESIDUAL_WEIGHTINGS.values()], axis=0)
+    slopes = prior.copy()
+    slopes[active] = coef[1:]
+    return coef[0] + x @ slopes
 
 
-def price_class_study(scene, head, costs, genomes, seconds, searched, val) -> dict[str, float]:
-    """Whether the cost model's regressors lose the ranking by pricing every primitive class
-    with one table: validation Spearman of averaged fits (calibrated as the search is, on
-    `searched`; and each validation program left out of a fit to every other timed program)
-    with this code's regressors, with the three class totals added, with the class totals in
-    place of the family sums, and with each family's node count added; prints them."""
+def _shrunk_fit(design, y, power, shrink, prior):
+    """`_nonnegative_fit` in a residual weighting with the slopes (not the intercept) shrunk
+    toward `prior` (see `_averaged_fit`)."""
+    scale = np.maximum(design.max(axis=0), 1e-300)
+    weight = y ** -power
+    a, b = design / scale * weight[:, None], y * weight
+    energy = np.sqrt((a * a).sum(axis=0))[1:]
+    rows = np.sqrt(shrink) * np.diag(energy)
+    a = np.vstack([a, np.hstack([np.zeros((len(energy), 1)), rows])])
+    b = np.concatenate([b, np.sqrt(shrink) * energy * prior * scale[1:]])
+    return scipy.optimize.nnls(a, b)[0] / scale
+
+
+#: Strengths of the shrinkage toward the priced-operations line that `regressor_study` tries.
+SHRINKS = (0.01, 0.1, 1.0, 10.0)
+
+
+def regressor_study(scene, head, costs, genomes, seconds, searched, val) -> dict[str, float]:
+    """Whether other regressors, or a fit pulled toward the operation table's prices, rank the
+    validation better than the cost model's: validation Spearman of averaged fits (calibrated
+    as the search is, on `searched`; and, for the regressor sets, each validation program left
+    out of a fit to every other timed program) with this code's regressors, with the three
+    price classes' totals added, with them in place of the family sums, with each family's
+    node count added, and with this code's regressors shrunk toward the line through the
+    calibration of seconds on priced operations (families and linearisation at its slope,
+    boundaries and loops at 0; `SHRINKS`); prints them."""
     by_class = _class_costs(scene, head)
     totals = np.stack([c.of(genomes) for c in by_class.values()], axis=-1)
     base = _regressors(costs, genomes)
@@ -214,17 +243,25 @@ def price_class_study(scene, head, costs, genomes, seconds, searched, val) -> di
                 "+ class totals": np.hstack([base, totals]),
                 "class totals instead of family sums": np.hstack([totals, base[:, families:]]),
                 "+ node counts per family": np.hstack([base, node_counts])}
-    found = {}
+    predictions = {}
     for label, x in variants.items():
-        calibrated = _averaged_fit(x, seconds, searched)[val]
-        held = np.array([_averaged_fit(x, seconds, np.arange(len(seconds)) != i)[i]
-                         for i in np.flatnonzero(val)])
-        for how, predicted in (("calibrated as the search is", calibrated),
-                               ("leave one out of every timed program", held)):
-            key = f"price classes: {label}, {how}"
-            found[key] = spearman(predicted, seconds[val])
-            print(f"  {key:85s} Spearman {found[key]:.3f}, median relative error "
-                  f"{np.median(np.abs(predicted / seconds[val] - 1)):.3f}")
+        predictions[f"{label}, calibrated as the search is"] = (
+            _averaged_fit(x, seconds, searched)[val])
+        predictions[f"{label}, leave one out of every timed program"] = np.array(
+            [_averaged_fit(x, seconds, np.arange(len(seconds)) != i)[i]
+             for i in np.flatnonzero(val)])
+    line = np.polyfit(costs.of(genomes[searched]), seconds[searched], 1)[0]
+    prior = np.zeros(base.shape[1])
+    prior[:families] = prior[families + 2] = max(line, 0.0)  # families, linearisation
+    for shrink in SHRINKS:
+        predictions[f"this code's regressors shrunk toward the table ({shrink:g})"] = (
+            _averaged_fit(base, seconds, searched, shrink, prior)[val])
+    found = {}
+    for label, predicted in predictions.items():
+        key = f"regressors: {label}"
+        found[key] = spearman(predicted, seconds[val])
+        print(f"  {key:85s} Spearman {found[key]:.3f}, median relative error "
+              f"{np.median(np.abs(predicted / seconds[val] - 1)):.3f}")
     return found
 
 
@@ -259,10 +296,10 @@ def _list_programs(costs, plain, rows, model) -> None:
 
 
 def report(name: str, out, budget, trace: bool, source: str | None,
-           programs: bool = False, classes: bool = False) -> dict[str, float]:
+           programs: bool = False, regressors: bool = False) -> dict[str, float]:
     """Print (and return) the Spearman correlations of the module docstring of
-    `probe_cost_model` (with `programs`, first the list of timed programs; with `classes`,
-    only the `price_class_study`)."""
+    `probe_cost_model` (with `programs`, first the list of timed programs; with `regressors`,
+    only the `regressor_study`)."""
     scene, head, costs, plain, rows = _measured(name, 480, 320, out, budget, source)
     groups = np.array([r[0] for r in rows])
     genomes = np.stack([r[1] for r in rows])
@@ -278,8 +315,8 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {bred.sum()} bred, {val.sum()} "
           f"validation and {(~cal & ~val & ~mixed & ~bred).sum()} other timed programs; validation times "
           f"{seconds[val].min() / plain:.1f}x-{seconds[val].max() / plain:.1f}x no AA")
-    if classes:
-        return price_class_study(scene, head, costs, genomes, seconds, searched, val)
+    if regressors:
+        return regressor_study(scene, head, costs, genomes, seconds, searched, val)
     found = {}
     record = out / "scenes" / f"{name}.json"
     if record.exists():

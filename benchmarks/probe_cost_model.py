@@ -21,11 +21,12 @@ fitted models the median relative error of their predictions), of
   and to every other timed program (leave one out);
 - fits to the presets plus 6 of the validation programs, on the other 24 (what calibrating on
   a few mixed programs, `prepare(mixed_calibration=6)`, is expected to give).
-With `--classes`, only the price-class study (`_cost_probe.price_class_study`): the averaged
-fit with this code's regressors, with the operations of scalar libm calls, of vectorised
+With `--regressors`, only the regressor study (`_cost_probe.regressor_study`): the averaged fit
+with this code's regressors, with the operations of scalar libm calls, of vectorised
 transcendental functions and of the rest counted apart (`node_costs(price_of=...)`) added or in
-place of the family sums, and with each family's node count added; calibrated as the search is,
-and each validation program left out of a fit to every other timed program.
+place of the family sums, and with each family's node count added (calibrated as the search is,
+and each validation program left out of a fit to every other timed program); and this code's
+regressors with their slopes shrunk toward the priced-operations line.
 With `--programs`, first every timed program: time, priced operations and (where the search
 timed mixed programs) this code's model's prediction relative to no AA's, and its nodes per
 family.
@@ -33,7 +34,8 @@ family.
     python -m benchmarks.probe_cost_model checkerboard_bumps --commit 846d70b
     python -m benchmarks.probe_cost_model all --commit 098e3d8   # every scene, then the means
     python -m benchmarks.probe_cost_model checkerboard --programs --commit 99a1be4
-    python -m benchmarks.probe_cost_model all --classes --out benchmarks/results/latest --commit 32b5e84
+    python -m benchmarks.probe_cost_model all --regressors --commit 32b5e84 \
+        --out benchmarks/results/latest
 """
 from pathlib import Path
 
@@ -50,9 +52,9 @@ def main(argv=None):
     parser.add_argument("--trace", action="store_true", help="also price each program's own jaxpr")
     parser.add_argument("--programs", action="store_true", help="first list every timed program "
                         "(time and priced operations relative to no AA's, nodes per family)")
-    parser.add_argument("--classes", action="store_true", help="only the price-class study: "
-                        "fits with the operations of scalar libm calls, vectorised transcendental "
-                        "functions and arithmetic counted apart")
+    parser.add_argument("--regressors", action="store_true", help="only the regressor study: "
+                        "price classes counted apart, node counts, slopes shrunk toward the "
+                        "operation table")
     parser.add_argument("--commit", help="the commit whose smoothjax made the timings (default: "
                         "this checkout's code)")
     parser.add_argument("--multi-output-fusion", choices=("auto", "on", "off"), default="auto",
@@ -68,7 +70,7 @@ def main(argv=None):
     names = (sorted(p.stem for p in (args.out / "scenes").glob("*.json")) if args.scene == "all"
              else [args.scene])
     found = {name: report(name, args.out, BUDGETS[args.budget], args.trace, source, args.programs,
-                         args.classes)
+                         args.regressors)
              for name in names}
     if len(found) > 1:
         summary(found)

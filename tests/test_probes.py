@@ -42,6 +42,34 @@ def test_a_probe_refuses_an_unknown_scene_by_name(probe, capsys):
     assert "invalid choice: 'no_such_scene'" in error and "bricks_ripples" in error
 
 
+@pytest.mark.parametrize("shrink", [0.0, 0.1, 1e6])
+def test_averaged_fit_shrinks_toward_its_prior(shrink):
+    """The regressor study's shrunk fit: unshrunk it is the cost model's averaged fit; shrunk
+    hard its slopes are the prior's (the intercept fits the rest); a column no fitted row has
+    gets its prior."""
+    from benchmarks._cost_probe import _averaged_fit
+    from smoothjax.search._cost_model import AVERAGED, _fit_in
+
+    rng = np.random.default_rng(4)
+    x = rng.uniform(0, 1, (20, 3)) * [10, 100, 1000]
+    x[:15, 2] = 0  # the fitted rows lack the third column
+    seconds = (1.0 + x @ [2.0, 0.5, 0.01]) * np.exp(rng.normal(0, 0.2, 20))
+    fit = np.arange(20) < 15
+    prior = np.array([1.0, 1.0, 0.03])
+    predicted = _averaged_fit(x, seconds, fit, shrink, prior)
+    if shrink == 0:
+        design = np.column_stack([np.ones(15), x[:15, :2]])
+        coef = _fit_in(design, seconds[:15], AVERAGED)
+        np.testing.assert_allclose(predicted[:15], design @ coef, rtol=1e-12)
+    else:
+        slopes = np.linalg.lstsq(np.column_stack([np.ones(20), x]), predicted, rcond=None)[0][1:]
+        np.testing.assert_allclose(slopes[2], prior[2], rtol=1e-9)
+        if shrink > 1e3:
+            np.testing.assert_allclose(slopes[:2], prior[:2], rtol=1e-3)
+        else:  # pulled part of the way: between the data's slopes and the prior
+            assert 0.5 < slopes[1] < 1.0
+
+
 def test_held_out_predictions_refit_without_each_program():
     """The cost probe's leave-one-out: each weighting's prediction of a program is the fit to
     the others, exact on timings a non-negative model explains, and on noisy ones the refit

@@ -335,22 +335,21 @@ def _calibration_design(costs: NodeCosts, genomes: Any) -> tuple[np.ndarray, lis
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float,
                     weighting: str = AVERAGED):
     """Non-negative least squares of seconds on [1, every regressor some calibration genome
-    has], in `weighting` (`_fit_in`); families
-    and a linearisation without operations in any calibration genome get `fallback_slope`
-    (priced operations like any others), absent boundaries and loops 0 (their operations are
-    in the families' already, once). Returns (intercept, family slopes, boundary slopes,
-    linearisation slope, loop slope, weighting), or (0, None, None, 0, 0, weighting) with fewer
-    calibration points than unknowns."""
+    has], in `weighting` (`_fit_in`); families and a linearisation without operations in any
+    calibration genome get `fallback_slope` (priced operations like any others), absent
+    boundaries and loops 0 (their operations are in the families' already, once). Returns
+    (intercept, family slopes, boundary slopes, linearisation slope, loop slope), or
+    (0, None, None, 0, 0) with fewer calibration points than unknowns."""
     design, active = _calibration_design(costs, genomes)
     families = len(FAMILIES)
     if len(genomes) < len(active) + 1:
-        return 0.0, None, None, 0.0, 0.0, weighting
+        return 0.0, None, None, 0.0, 0.0
     seconds = np.asarray(seconds, float)
     coef = _fit_in(design, seconds, weighting)
     slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(2), [fallback_slope, 0.0]])
     slopes[active] = coef[1:]
     return (float(coef[0]), slopes[:families], slopes[families:families + 2], float(slopes[-2]),
-            float(slopes[-1]), weighting)
+            float(slopes[-1]))
 
 
 @dataclasses.dataclass
@@ -439,7 +438,7 @@ class CostModel:
         slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
-        family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope, weighting = (
+        family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope = (
             _fit_regressors(costs, genomes, seconds, slope, weighting))
         return cls(costs, float(intercept), float(slope), plain_seconds, list(genomes), seconds,
                    family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope, weighting)
