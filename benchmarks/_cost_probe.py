@@ -224,6 +224,20 @@ def _shrunk_fit(design, y, power, shrink, prior):
 #: Strengths of the shrinkage toward the priced-operations line that `regressor_study` tries.
 SHRINKS = (0.01, 0.1, 1.0, 10.0)
 
+#: Spreads of the timing noise whose ceiling on the validation Spearman `regressor_study`
+#: prints (coefficients of variation of a program's time: 2% to 5% measured for ratios of 40
+#: and 5 runs on sin_quadratic, `StaticTimer`; 10% for a margin).
+NOISE_SPREADS = (0.05, 0.1)
+
+
+def noise_ceiling(seconds: np.ndarray, spread: float, draws: int = 200) -> float:
+    """The mean Spearman correlation of `seconds` with themselves times lognormal noise of
+    coefficient of variation about `spread`: what a model that predicted the true times would
+    score against measurements that noisy (taking the measured times for the true ones)."""
+    rng = np.random.default_rng(0)
+    return float(np.mean([spearman(seconds, seconds * np.exp(rng.normal(0, spread, len(seconds))))
+                          for _ in range(draws)]))
+
 
 def regressor_study(scene, head, costs, genomes, seconds, searched, val) -> dict[str, float]:
     """Whether other regressors, or a fit pulled toward the operation table's prices, rank the
@@ -233,7 +247,8 @@ def regressor_study(scene, head, costs, genomes, seconds, searched, val) -> dict
     price classes' totals added, with them in place of the family sums, with each family's
     node count added, and with this code's regressors shrunk toward the line through the
     calibration of seconds on priced operations (families and linearisation at its slope,
-    boundaries and loops at 0; `SHRINKS`); prints them."""
+    boundaries and loops at 0; `SHRINKS`); and the ceiling that timing noise alone puts on the
+    correlation (`noise_ceiling`); prints them."""
     by_class = _class_costs(scene, head)
     totals = np.stack([c.of(genomes) for c in by_class.values()], axis=-1)
     base = _regressors(costs, genomes)
@@ -256,7 +271,10 @@ def regressor_study(scene, head, costs, genomes, seconds, searched, val) -> dict
     for shrink in SHRINKS:
         predictions[f"this code's regressors shrunk toward the table ({shrink:g})"] = (
             _averaged_fit(base, seconds, searched, shrink, prior)[val])
-    found = {}
+    found = {f"regressors: ceiling of timing noise of {spread:.0%}":
+             noise_ceiling(seconds[val], spread) for spread in NOISE_SPREADS}
+    for key, value in found.items():
+        print(f"  {key:85s} Spearman {value:.3f}")
     for label, predicted in predictions.items():
         key = f"regressors: {label}"
         found[key] = spearman(predicted, seconds[val])

@@ -25,8 +25,9 @@ With `--regressors`, only the regressor study (`_cost_probe.regressor_study`): t
 with this code's regressors, with the operations of scalar libm calls, of vectorised
 transcendental functions and of the rest counted apart (`node_costs(price_of=...)`) added or in
 place of the family sums, and with each family's node count added (calibrated as the search is,
-and each validation program left out of a fit to every other timed program); and this code's
-regressors with their slopes shrunk toward the priced-operations line.
+and each validation program left out of a fit to every other timed program); this code's
+regressors with their slopes shrunk toward the priced-operations line; and the ceiling that
+timing noise of 5% and 10% alone would put on the validation Spearman.
 With `--programs`, first every timed program: time, priced operations and (where the search
 timed mixed programs) this code's model's prediction relative to no AA's, and its nodes per
 family.

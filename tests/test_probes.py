@@ -42,6 +42,17 @@ def test_a_probe_refuses_an_unknown_scene_by_name(probe, capsys):
     assert "invalid choice: 'no_such_scene'" in error and "bricks_ripples" in error
 
 
+def test_noise_ceiling_falls_with_the_noise():
+    """The regressor study's noise ceiling: 1 without noise, lower the noisier the timings,
+    and lower for times close together than for times far apart."""
+    from benchmarks._cost_probe import noise_ceiling
+
+    spread_out, close = np.geomspace(1, 30, 30), np.linspace(1, 1.3, 30)
+    assert noise_ceiling(spread_out, 0.0) == 1.0
+    assert 1.0 > noise_ceiling(spread_out, 0.05) > noise_ceiling(spread_out, 0.2)
+    assert noise_ceiling(close, 0.05) < noise_ceiling(spread_out, 0.05) - 0.05
+
+
 @pytest.mark.parametrize("shrink", [0.0, 0.1, 1e6])
 def test_averaged_fit_shrinks_toward_its_prior(shrink):
     """The regressor study's shrunk fit: unshrunk it is the cost model's averaged fit; shrunk
