@@ -420,7 +420,7 @@ def _per_node(costs: dict, n: int, key: Callable[[int], Any], sizes: np.ndarray)
     return np.array([costs.get(key(i), 0.0) for i in range(n)]) / sizes
 
 
-def _traced_costs(fun, args, kwargs, sigma, argnums, policy, price_of) -> dict:
+def _traced_costs(fun, args, kwargs, sigma, argnums, policy, price_of=table_price) -> dict:
     from . import _api
 
     prep = _api._Prepared(fun, sigma, argnums, args, kwargs)
