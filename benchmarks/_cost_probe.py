@@ -16,8 +16,8 @@ from smoothjax import FAMILIES, _cost
 from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
-from smoothjax.search._cost_model import (AVERAGED, RESIDUAL_WEIGHTINGS, _calibration_design,
-                                          _fit_in, _regressors, source_fingerprint)
+from smoothjax.search._cost_model import (RESIDUAL_WEIGHTINGS, _calibration_design, _regressors,
+                                          source_fingerprint)
 from smoothjax.search._cost_model import _nonnegative_fit as fit_in_weighting
 from smoothjax.search._genetic import Operators, calibration_presets, mixed_genomes
 from smoothjax.search._search import MIXED_CALIBRATION_SEED
@@ -193,15 +193,15 @@ def _class_costs(scene, head) -> dict[str, "_cost.NodeCosts"]:
 
 
 def _averaged_fit(x, y, fit, shrink=0.0, prior=None):
-    """`CostModel`'s averaged fit (`AVERAGED`) of `y` on an intercept and the columns of `x`
-    that some row of `fit` has, on the rows `fit`; predictions for every row. With `shrink`
-    > 0, each slope is pulled toward its `prior` by a penalty row weighing `shrink` times the
-    column's own (weighted) data; an absent column gets its prior."""
+    """`CostModel`'s averaged fit (`AVERAGED`: the mean of the `RESIDUAL_WEIGHTINGS` fits) of
+    `y` on an intercept and the columns of `x` that some row of `fit` has, on the rows `fit`;
+    predictions for every row. With `shrink` > 0, each slope is pulled toward its `prior`
+    (default 0) by a penalty row weighing `shrink` times the column's own (weighted) data; an
+    absent column gets its prior."""
+    prior = np.zeros(x.shape[1]) if prior is None else prior
     active = np.flatnonzero(np.any(x[fit] > 0, axis=0))
-    design = np.hstack([np.ones((len(x), 1)), x[:, active]])
-    if shrink == 0:
-        return design @ _fit_in(design[fit], y[fit], AVERAGED)
-    coef = np.mean([_shrunk_fit(design[fit], y[fit], power, shrink, prior[active])
+    design = np.hstack([np.ones((len(x), 1)), x[:, active]])[fit]
+    coef = np.mean([_shrunk_fit(design, y[fit], power, shrink, prior[active])
                     for power in RESIDUAL_WEIGHTINGS.values()], axis=0)
     slopes = prior.copy()
     slopes[active] = coef[1:]
@@ -210,7 +210,7 @@ def _averaged_fit(x, y, fit, shrink=0.0, prior=None):
 
 def _shrunk_fit(design, y, power, shrink, prior):
     """`_nonnegative_fit` in a residual weighting with the slopes (not the intercept) shrunk
-    toward `prior` (see `_averaged_fit`)."""
+    toward `prior` (see `_averaged_fit`; with `shrink` 0, that fit itself)."""
     scale = np.maximum(design.max(axis=0), 1e-300)
     weight = y ** -power
     a, b = design / scale * weight[:, None], y * weight
