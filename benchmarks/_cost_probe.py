@@ -16,7 +16,8 @@ from smoothjax import FAMILIES, _cost
 from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
-from smoothjax.search._cost_model import (RESIDUAL_WEIGHTINGS, _calibration_design, _regressors,
+from smoothjax.search._cost_model import (AVERAGED, PRICE_LATITUDE, RESIDUAL_WEIGHTINGS,
+                                          _calibration_design, _fit_in, _regressors, priced_bounds,
                                           source_fingerprint)
 from smoothjax.search._cost_model import _nonnegative_fit as fit_in_weighting
 from smoothjax.search._genetic import Operators, calibration_presets, mixed_genomes
@@ -192,17 +193,22 @@ def _class_costs(scene, head) -> dict[str, "_cost.NodeCosts"]:
             for label, price_of in only.items()}
 
 
-def _averaged_fit(x, y, fit, shrink=0.0, prior=None):
+def _averaged_fit(x, y, fit, shrink=0.0, prior=None, latitude=np.inf, line=0.0):
     """`CostModel`'s averaged fit (`AVERAGED`: the mean of the `RESIDUAL_WEIGHTINGS` fits) of
     `y` on an intercept and the columns of `x` that some row of `fit` has, on the rows `fit`;
     predictions for every row. With `shrink` > 0, each slope is pulled toward its `prior`
     (default 0) by a penalty row weighing `shrink` times the column's own (weighted) data; an
-    absent column gets its prior."""
+    absent column gets its prior. With a finite `latitude` (`x` in the layout of
+    `_regressors`), the priced slopes are kept within it of `line` instead, as the cost model
+    keeps them (`priced_bounds`)."""
     prior = np.zeros(x.shape[1]) if prior is None else prior
     active = np.flatnonzero(np.any(x[fit] > 0, axis=0))
     design = np.hstack([np.ones((len(x), 1)), x[:, active]])[fit]
-    coef = np.mean([_shrunk_fit(design, y[fit], power, shrink, prior[active])
-                    for power in RESIDUAL_WEIGHTINGS.values()], axis=0)
+    if np.isfinite(latitude):
+        coef = _fit_in(design, y[fit], AVERAGED, *priced_bounds(active, line, latitude))
+    else:
+        coef = np.mean([_shrunk_fit(design, y[fit], power, shrink, prior[active])
+                        for power in RESIDUAL_WEIGHTINGS.values()], axis=0)
     slopes = prior.copy()
     slopes[active] = coef[1:]
     return coef[0] + x @ slopes
@@ -223,6 +229,10 @@ def _shrunk_fit(design, y, power, shrink, prior):
 
 #: Strengths of the shrinkage toward the priced-operations line that `regressor_study` tries.
 SHRINKS = (0.01, 0.1, 1.0, 10.0)
+
+#: The bounds on the priced slopes that `regressor_study` tries (`PRICE_LATITUDE`: the cost
+#: model's; inf: the model before it, slopes only non-negative).
+LATITUDES = (2.0, PRICE_LATITUDE, 8.0, np.inf)
 
 #: Spreads of the timing noise whose ceiling on the validation Spearman `regressor_study`
 #: prints (coefficients of variation of a program's time: 2% to 5% measured for ratios of 40
@@ -248,13 +258,16 @@ def regressor_study(scene, head, costs, genomes, seconds, searched, val) -> dict
     node count added, and with this code's regressors shrunk toward the line through the
     calibration of seconds on priced operations (families and linearisation at its slope,
     boundaries and loops at 0; `SHRINKS`); and the ceiling that timing noise alone puts on the
-    correlation (`noise_ceiling`); prints them."""
+    correlation (`noise_ceiling`); prints them. The regressor sets and the shrunk fits are
+    fitted with the slopes only non-negative (the model until `PRICE_LATITUDE`); the cost
+    model's own fit, with its priced slopes within each of `LATITUDES` of the line, is
+    printed after them."""
     by_class = _class_costs(scene, head)
     totals = np.stack([c.of(genomes) for c in by_class.values()], axis=-1)
     base = _regressors(costs, genomes)
     families = len(FAMILIES)
     node_counts = np.stack([(genomes[..., 0] == f).sum(axis=-1) for f in range(families)], -1)
-    variants = {"this code's regressors": base,
+    variants = {"this code's regressors, unbounded": base,
                 "+ class totals": np.hstack([base, totals]),
                 "class totals instead of family sums": np.hstack([totals, base[:, families:]]),
                 "+ node counts per family": np.hstack([base, node_counts])}
@@ -271,6 +284,13 @@ def regressor_study(scene, head, costs, genomes, seconds, searched, val) -> dict
     for shrink in SHRINKS:
         predictions[f"this code's regressors shrunk toward the table ({shrink:g})"] = (
             _averaged_fit(base, seconds, searched, shrink, prior)[val])
+    # The model's line (its slope kept positive), which its priced slopes are bounded around.
+    model_line = CostModel.fit(costs, 1.0, list(genomes[searched]), list(seconds[searched])).slope
+    at_line = np.where(prior > 0, model_line, 0.0)
+    for latitude in LATITUDES:
+        predictions[f"this code's regressors, priced slopes within {latitude:g}x of the line"] = (
+            _averaged_fit(base, seconds, searched, prior=at_line, latitude=latitude,
+                          line=model_line)[val])
     found = {f"regressors: ceiling of timing noise of {spread:.0%}":
              noise_ceiling(seconds[val], spread) for spread in NOISE_SPREADS}
     for key, value in found.items():
@@ -409,8 +429,10 @@ def report(name: str, out, budget, trace: bool, source: str | None,
 
 
 def summary(found: dict[str, dict[str, float]]) -> None:
-    """Each correlation's mean over the scenes, and on how many it reaches 0.9 (the aim)."""
-    print(f"over {len(found)} scenes: mean Spearman (scenes at 0.9 or more)")
+    """Each correlation's mean over the scenes, on how many it reaches 0.9 (the aim), and its
+    lowest."""
+    print(f"over {len(found)} scenes: mean Spearman (scenes at 0.9 or more), lowest")
     for label in next(iter(found.values())):
         values = [f[label] for f in found.values() if label in f]
-        print(f"  {label:65s} {np.mean(values):.3f} ({sum(v >= 0.9 for v in values)}/{len(values)})")
+        print(f"  {label:65s} {np.mean(values):.3f} ({sum(v >= 0.9 for v in values)}/{len(values)}), "
+              f"{np.min(values):.3f}")

@@ -26,8 +26,10 @@ with this code's regressors, with the operations of scalar libm calls, of vector
 transcendental functions and of the rest counted apart (`node_costs(price_of=...)`) added or in
 place of the family sums, and with each family's node count added (calibrated as the search is,
 and each validation program left out of a fit to every other timed program); this code's
-regressors with their slopes shrunk toward the priced-operations line; and the ceiling that
-timing noise of 5% and 10% alone would put on the validation Spearman.
+regressors with their slopes shrunk toward the priced-operations line; the cost model's fit
+with its priced slopes kept within 2x, 4x (`PRICE_LATITUDE`, this code's model), 8x of the
+line or unbounded (the model before it); and the ceiling that timing noise of 5% and 10% alone
+would put on the validation Spearman.
 With `--programs`, first every timed program: time, priced operations and (where the search
 timed mixed programs) this code's model's prediction relative to no AA's, and its nodes per
 family.
@@ -37,6 +39,8 @@ family.
     python -m benchmarks.probe_cost_model checkerboard --programs --commit 99a1be4
     python -m benchmarks.probe_cost_model all --regressors --commit 32b5e84 \
         --out benchmarks/results/latest
+    python -m benchmarks.probe_cost_model bricks fire zigzag --regressors --commit 60ee72a \
+        --out benchmarks/results/averaged   # several scenes, then their means
 """
 from pathlib import Path
 
@@ -47,7 +51,8 @@ from .run import _wants_multi_output_fusion
 
 def main(argv=None):
     parser = _probe.parser(__spec__.name, __doc__)
-    parser.add_argument("scene", help="a scene with a record in OUT/scenes, or 'all'")
+    parser.add_argument("scenes", nargs="+", metavar="scene",
+                        help="scenes with a record in OUT/scenes, or 'all'")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/paper"))
     parser.add_argument("--budget", default="paper", choices=sorted(BUDGETS))
     parser.add_argument("--trace", action="store_true", help="also price each program's own jaxpr")
@@ -68,8 +73,8 @@ def main(argv=None):
     from ._cost_probe import commit_source, report, summary
 
     source = commit_source(args.commit) if args.commit else None
-    names = (sorted(p.stem for p in (args.out / "scenes").glob("*.json")) if args.scene == "all"
-             else [args.scene])
+    names = (sorted(p.stem for p in (args.out / "scenes").glob("*.json")) if args.scenes == ["all"]
+             else args.scenes)
     found = {name: report(name, args.out, BUDGETS[args.budget], args.trace, source, args.programs,
                          args.regressors)
              for name in names}

@@ -255,7 +255,7 @@ def test_cost_model_fits_one_slope_per_family():
     table[:, g, :] = [[10.0], [20.0], [30.0]]
     table[:, mc, :] = np.array([1.0, 2.0, 4.0, 8.0, 16.0]) * 5.0
     costs = NodeCosts(table, 3.0, ())
-    slopes = {g: 2e-3, mc: 5e-4}
+    slopes = {g: 1.5e-3, mc: 5e-4}  # within `PRICE_LATITUDE` of the line through them
 
     class Timer:
         def plain_seconds(self):
@@ -277,6 +277,41 @@ def test_cost_model_fits_one_slope_per_family():
     mixed = genome([g, mc, mc], [0, 2, 3])
     assert model.seconds(mixed[None])[0] == pytest.approx(Timer().seconds(mixed), rel=1e-9)
     assert model.family_slopes[box] == pytest.approx(model.slope)
+
+
+@pytest.mark.parametrize("latitude", [2.0, 4.0, np.inf])
+def test_cost_model_keeps_priced_slopes_within_its_latitude(latitude):
+    """A family whose priced operations cost far more than the line through the calibration
+    says (delta on fire_ripples: 10.6x none's slope, fitted to a few delta nodes in slow mixed
+    programs) gets the slope at `latitude` times the line's, the others stay within it, and
+    with no bound the fit recovers the slopes; a latitude below 1 is refused."""
+    from smoothjax._cost import NodeCosts
+    from smoothjax.search import CostModel
+
+    fams = smoothjax.FAMILIES
+    g, none, box = fams.index("gaussian"), fams.index("none"), fams.index("box")
+    table = np.ones((3, len(fams), len(smoothjax.SAMPLE_COUNTS)))
+    table[:, g], table[:, none] = np.array([10.0, 20.0, 30.0])[:, None], 5.0
+    costs = NodeCosts(table, 0.0, ())
+    slopes = {g: 1e-3, none: 1e-3, box: 2e-2}  # box's operations cost 20x the table's price
+
+    def seconds(genome):
+        return 0.01 + sum(slopes[int(f)] * table[n, f, 0] for n, f in enumerate(genome[:, 0]))
+
+    calibration = [np.array([[f, 0, 0] for f in fams_], np.int32)
+                   for fams_ in ([g] * 3, [none] * 3, [g, g, box], [none, none, box], [box] * 3)]
+    times = [seconds(x) for x in calibration]
+    model = CostModel.fit(costs, 0.01, calibration, times, latitude=latitude)
+    priced = model.family_slopes[[g, none, box]]
+    if np.isfinite(latitude):
+        assert np.all(priced <= model.slope * latitude * (1 + 1e-9))
+        assert np.all(priced >= model.slope / latitude * (1 - 1e-9))
+        assert model.family_slopes[box] == pytest.approx(model.slope * latitude, rel=1e-6)
+    else:
+        np.testing.assert_allclose(priced, [1e-3, 1e-3, 2e-2], rtol=1e-6)
+    assert model.refit([], []).latitude == latitude
+    with pytest.raises(ValueError, match="latitude must be at least 1"):
+        CostModel.fit(costs, 0.01, calibration, times, latitude=0.5)
 
 
 def _fan_costs():

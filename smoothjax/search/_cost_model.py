@@ -306,22 +306,51 @@ RESIDUAL_WEIGHTINGS = {"relative": 1.0, "square root": 0.5, "absolute": 0.0}
 AVERAGED = "averaged"
 
 
-def _nonnegative_fit(design: np.ndarray, seconds: np.ndarray, power: float) -> np.ndarray:
+#: The factor by which the cost model lets the fitted price of a family's priced operation, or
+#: of a linearisation's, differ from the calibration's line through seconds against priced
+#: operations: the operation table (`smoothjax.node_costs`) is taken to be right to within it.
+#: Unbounded, a family whose nodes the calibration's slow mixed programs hold a few of gets a
+#: slope its time there does not pin down: on fire_ripples delta's came out 10.6x none's and
+#: the linearisation's 14x, and programs of 85 delta nodes that ran at 1.5x-1.6x no AA were
+#: predicted at 4.3x-4.6x. Replayed on two benchmark runs' timings (`python -m
+#: benchmarks.probe_cost_model all --regressors`, README), the bound raised the validation
+#: Spearman from 0.932 to 0.940 (21 scenes) and from 0.929 to 0.939 (19 scenes); 2 did about
+#: as well, 8 hardly differed from no bound.
+PRICE_LATITUDE = 4.0
+
+
+def _nonnegative_fit(design: np.ndarray, seconds: np.ndarray, power: float,
+                     lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> np.ndarray:
     """Non-negative least squares of `seconds` on the columns of `design`, each residual divided
     by its time to the `power` (columns scaled to their largest value, so that the solver weighs
-    them alike)."""
+    them alike); with `lower` and `upper`, each coefficient is kept within its bounds instead."""
     scale = np.maximum(design.max(axis=0), 1e-300)
     weight = seconds ** -power
-    return scipy.optimize.nnls(design / scale * weight[:, None], seconds * weight)[0] / scale
+    a, b = design / scale * weight[:, None], seconds * weight
+    if lower is None:
+        return scipy.optimize.nnls(a, b)[0] / scale
+    bounded = scipy.optimize.lsq_linear(a, b, bounds=(lower * scale, upper * scale), method="bvls")
+    return bounded.x / scale
 
 
-def _fit_in(design: np.ndarray, seconds: np.ndarray, weighting: str) -> np.ndarray:
+def _fit_in(design: np.ndarray, seconds: np.ndarray, weighting: str,
+            lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> np.ndarray:
     """`_nonnegative_fit`'s coefficients in a `RESIDUAL_WEIGHTINGS` entry, or for `AVERAGED`
     the mean of all of theirs."""
-    if weighting == AVERAGED:
-        return np.mean([_nonnegative_fit(design, seconds, power)
-                        for power in RESIDUAL_WEIGHTINGS.values()], axis=0)
-    return _nonnegative_fit(design, seconds, RESIDUAL_WEIGHTINGS[weighting])
+    powers = RESIDUAL_WEIGHTINGS.values() if weighting == AVERAGED else [RESIDUAL_WEIGHTINGS[weighting]]
+    return np.mean([_nonnegative_fit(design, seconds, power, lower, upper) for power in powers], axis=0)
+
+
+def priced_bounds(active: Sequence[int], slope: float, latitude: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on the coefficients of a `_calibration_design` with `active` regressors: the
+    family and linearisation slopes within `latitude` of `slope` (they price operations of the
+    table), the intercept and the other slopes (boundaries, loops) non-negative."""
+    priced = set(range(len(FAMILIES))) | {len(FAMILIES) + 2}
+    lower, upper = np.zeros(len(active) + 1), np.full(len(active) + 1, np.inf)
+    for j, column in enumerate(active, start=1):
+        if column in priced and np.isfinite(latitude):
+            lower[j], upper[j] = slope / latitude, slope * latitude
+    return lower, upper
 
 
 def _calibration_design(costs: NodeCosts, genomes: Any) -> tuple[np.ndarray, list[int]]:
@@ -333,19 +362,20 @@ def _calibration_design(costs: NodeCosts, genomes: Any) -> tuple[np.ndarray, lis
 
 
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float,
-                    weighting: str = AVERAGED):
+                    weighting: str = AVERAGED, latitude: float = PRICE_LATITUDE):
     """Non-negative least squares of seconds on [1, every regressor some calibration genome
-    has], in `weighting` (`_fit_in`); families and a linearisation without operations in any
-    calibration genome get `fallback_slope` (priced operations like any others), absent
-    boundaries and loops 0 (their operations are in the families' already, once). Returns
-    (intercept, family slopes, boundary slopes, linearisation slope, loop slope), or
-    (0, None, None, 0, 0) with fewer calibration points than unknowns."""
+    has], in `weighting` (`_fit_in`), the family and linearisation slopes kept within
+    `latitude` of `fallback_slope` (`priced_bounds`); families and a linearisation without
+    operations in any calibration genome get `fallback_slope` (priced operations like any
+    others), absent boundaries and loops 0 (their operations are in the families' already,
+    once). Returns (intercept, family slopes, boundary slopes, linearisation slope, loop
+    slope), or (0, None, None, 0, 0) with fewer calibration points than unknowns."""
     design, active = _calibration_design(costs, genomes)
     families = len(FAMILIES)
     if len(genomes) < len(active) + 1:
         return 0.0, None, None, 0.0, 0.0
     seconds = np.asarray(seconds, float)
-    coef = _fit_in(design, seconds, weighting)
+    coef = _fit_in(design, seconds, weighting, *priced_bounds(active, fallback_slope, latitude))
     slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(2), [fallback_slope, 0.0]])
     slopes[active] = coef[1:]
     return (float(coef[0]), slopes[:families], slopes[families:families + 2], float(slopes[-2]),
@@ -374,14 +404,17 @@ class CostModel:
     (`NodeCosts.looped_ops`), so its operations get a slope of their own: the uniform presets
     fit it, since each family puts a different share of the program in loops (on the Gabor
     scenes, the noise's impulse loops: priced once, they are most of the time of every
-    program that samples the noise).
+    program that samples the noise). The family and linearisation slopes stay within
+    `latitude` (`PRICE_LATITUDE`) of the line's: each prices the table's operations, which
+    a calibration dominated by slow programs may not pin down for a family they hold little of.
 
     - `costs`: the per-node, per-family operation table.
     - `intercept`, `slope`: the line through all calibration points (seconds against priced
       operations); `family_slopes`, `boundary_slopes`, `lin_slope`, `loop_slope`,
       `family_intercept`: the fit per family, boundary, linearisation and loop operations (None:
       `slope` for every family and no boundary, linearisation or loop term); `weighting`: the
-      `RESIDUAL_WEIGHTINGS` entry the fit was made in, or `AVERAGED`.
+      `RESIDUAL_WEIGHTINGS` entry the fit was made in, or `AVERAGED`; `latitude`: the bound's
+      factor (inf: slopes only kept non-negative).
     - `plain_seconds`: the no-antialiasing program's measured time (times are reported relative
       to it).
     - `fit_genomes`, `fit_seconds`: the calibration measurements.
@@ -406,6 +439,7 @@ class CostModel:
     lin_slope: float = 0.0
     loop_slope: float = 0.0
     weighting: str = AVERAGED
+    latitude: float = PRICE_LATITUDE
 
     def seconds(self, genomes: Any) -> np.ndarray:
         if self.family_slopes is None:
@@ -425,11 +459,15 @@ class CostModel:
 
     @classmethod
     def fit(cls, costs: NodeCosts, plain_seconds: float, genomes: Sequence[np.ndarray],
-            seconds: Sequence[float], weighting: str = AVERAGED) -> "CostModel":
+            seconds: Sequence[float], weighting: str = AVERAGED,
+            latitude: float = PRICE_LATITUDE) -> "CostModel":
         """The model fitted to measured `seconds` of `genomes` (no timing): the global line
         (least squares, slope kept positive) and the per-family and boundary slopes, in the
         residual `weighting` (a `RESIDUAL_WEIGHTINGS` key, or `AVERAGED`: the mean of their
-        fits)."""
+        fits), the priced slopes within `latitude` of the line's (`priced_bounds`)."""
+        if not latitude >= 1:
+            raise ValueError(f"CostModel.fit: latitude must be at least 1 (a factor of the "
+                             f"line's slope), got {latitude!r}")
         if weighting != AVERAGED and weighting not in RESIDUAL_WEIGHTINGS:
             raise ValueError(f"CostModel.fit: unknown residual weighting {weighting!r}; the "
                              f"weightings are {[*RESIDUAL_WEIGHTINGS, AVERAGED]}")
@@ -439,15 +477,16 @@ class CostModel:
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
         family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope = (
-            _fit_regressors(costs, genomes, seconds, slope, weighting))
+            _fit_regressors(costs, genomes, seconds, slope, weighting, latitude))
         return cls(costs, float(intercept), float(slope), plain_seconds, list(genomes), seconds,
-                   family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope, weighting)
+                   family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope, weighting,
+                   latitude)
 
     def refit(self, genomes: Sequence[np.ndarray], seconds: Sequence[float]) -> "CostModel":
         """The model fitted to its calibration plus more measured genomes (for example the
         frontier's, as they are timed)."""
         return self.fit(self.costs, self.plain_seconds, list(self.fit_genomes) + list(genomes),
-                        list(self.fit_seconds) + list(seconds), self.weighting)
+                        list(self.fit_seconds) + list(seconds), self.weighting, self.latitude)
 
     def validate(self, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> dict[str, Any]:
         """Real timings of `genomes` against the predictions: Spearman's rank correlation and
