@@ -320,17 +320,24 @@ def _attributed(jaxpr):
     return priced
 
 
-def _list_programs(costs, plain, rows, model) -> None:
+def _list_programs(costs, plain, rows, models: dict) -> None:
     """Every timed program, fastest first: its group, time and priced operations relative to no
-    AA's (the table's price of the all-`none` program), the time `model` predicts (None: not
-    shown) and its nodes per family."""
+    AA's (the table's price of the all-`none` program), the time each of `models` (label ->
+    `CostModel`; none where the search timed no mixed programs) predicts, and its nodes per
+    family; then each model's price per priced operation, per family and for the
+    linearisation, over the slope of its line through the calibration."""
     plain_ops = costs.of(np.full_like(rows[0][1], [FAMILIES.index("none"), 0, 0]))
-    print("  group        time  priced ops" + ("  predicted" if model else "") + "  families (nodes)")
+    print("  group        time  priced ops" + "".join(f" {label:>10s}" for label in models)
+          + "  families (nodes)")
     for group, genome, seconds in sorted(rows, key=lambda r: r[2]):
         counts = np.bincount(genome[:, 0], minlength=len(FAMILIES))
         families = " ".join(f"{f} {c}" for f, c in zip(FAMILIES, counts) if c)
-        predicted = f" {model.seconds(genome[None])[0] / plain:9.2f}x" if model else ""
+        predicted = "".join(f" {model.seconds(genome[None])[0] / plain:9.2f}x" for model in models.values())
         print(f"  {group:11s} {seconds / plain:6.2f}x {costs.of(genome) / plain_ops:9.2f}x{predicted}  {families}")
+    for label, model in models.items():
+        slopes = zip([*FAMILIES, "linearisation"], [*model.family_slopes, model.lin_slope])
+        print(f"  {label}: price per priced operation over the line's: "
+              + ", ".join(f"{name} {value / model.slope:.2f}" for name, value in slopes))
 
 
 def report(name: str, out, budget, trace: bool, source: str | None,
@@ -348,8 +355,11 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     # programs), where the search timed mixed programs.
     model = (CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]))
              if mixed.any() or bred.any() else None)
-    if programs:
-        _list_programs(costs, plain, rows, model)
+    if programs:  # this code's model, and the same fit with its priced slopes unbounded
+        unbounded = (CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]),
+                                   latitude=np.inf) if model is not None else None)
+        _list_programs(costs, plain, rows, {"predicted": model, "unbounded": unbounded}
+                       if model is not None else {})
     print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {bred.sum()} bred, {val.sum()} "
           f"validation and {(~cal & ~val & ~mixed & ~bred).sum()} other timed programs; validation times "
           f"{seconds[val].min() / plain:.1f}x-{seconds[val].max() / plain:.1f}x no AA")

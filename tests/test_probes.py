@@ -81,6 +81,38 @@ def test_averaged_fit_shrinks_toward_its_prior(shrink):
             assert 0.5 < slopes[1] < 1.0
 
 
+@pytest.mark.parametrize("latitude", [2.0, 4.0, np.inf])
+def test_regressor_study_bounded_fit_is_the_cost_models(latitude):
+    """The regressor study's fit with bounded priced slopes predicts what `CostModel.fit` with
+    that latitude predicts (the study's row at `PRICE_LATITUDE` is the search's model)."""
+    import jax.numpy as jnp
+
+    import smoothjax
+    from benchmarks._cost_probe import _averaged_fit
+    from smoothjax.search import CostModel
+    from smoothjax.search._cost_model import _regressors
+
+    costs = smoothjax.node_costs(lambda x: jnp.sin(x) * x + jnp.exp(x), np.ones(8, np.float32),
+                                 sigma=0.5)
+    rng = np.random.default_rng(5)
+    n = len(costs.nodes)
+    genomes = np.stack([np.column_stack([rng.integers(0, len(smoothjax.FAMILIES), n),
+                                         rng.integers(0, 3, n), rng.integers(0, 5, n)])
+                        for _ in range(24)]).astype(np.int32)
+    x = _regressors(costs, genomes)
+    seconds = (1e-3 + x[:, :len(smoothjax.FAMILIES)] @ rng.uniform(1e-6, 1e-4, len(smoothjax.FAMILIES))
+               + 3e-5 * x[:, -2]) * np.exp(rng.normal(0, 0.1, 24))
+    fit = np.arange(24) < 18
+    model = CostModel.fit(costs, 1e-3, list(genomes[fit]), list(seconds[fit]), latitude=latitude)
+    priced = np.zeros(x.shape[1])
+    priced[:len(smoothjax.FAMILIES)] = priced[len(smoothjax.FAMILIES) + 2] = model.slope
+    predicted = _averaged_fit(x, seconds, fit, prior=priced, latitude=latitude, line=model.slope)
+    np.testing.assert_allclose(predicted, model.seconds(genomes), rtol=1e-6)
+    if np.isfinite(latitude):  # the bound binds on these slopes (a 100x spread)
+        free = CostModel.fit(costs, 1e-3, list(genomes[fit]), list(seconds[fit]), latitude=np.inf)
+        assert not np.allclose(predicted, free.seconds(genomes), rtol=1e-3)
+
+
 def test_held_out_predictions_refit_without_each_program():
     """The cost probe's leave-one-out: each weighting's prediction of a program is the fit to
     the others, exact on timings a non-negative model explains, and on noisy ones the refit

@@ -310,12 +310,14 @@ AVERAGED = "averaged"
 #: of a linearisation's, differ from the calibration's line through seconds against priced
 #: operations: the operation table (`smoothjax.node_costs`) is taken to be right to within it.
 #: Unbounded, a family whose nodes the calibration's slow mixed programs hold a few of gets a
-#: slope its time there does not pin down: on fire_ripples delta's came out 10.6x none's and
-#: the linearisation's 14x, and programs of 85 delta nodes that ran at 1.5x-1.6x no AA were
-#: predicted at 4.3x-4.6x. Replayed on two benchmark runs' timings (`python -m
-#: benchmarks.probe_cost_model all --regressors`, README), the bound raised the validation
-#: Spearman from 0.932 to 0.940 (21 scenes) and from 0.929 to 0.939 (19 scenes); 2 did about
-#: as well, 8 hardly differed from no bound.
+#: slope its time there does not pin down: on fire_ripples (`python -m
+#: benchmarks.probe_cost_model fire_ripples --programs`) delta's price per operation came out
+#: 4.2x the line's (none's 0.40x), the linearisation's 5.6x, and programs of 84 and 85 delta
+#: nodes that ran at 1.5x and 1.6x no AA were predicted at 4.3x and 4.6x (bounded: 3.3x, 3.5x). Replayed on two benchmark runs' timings (`python -m
+#: benchmarks.probe_cost_model ... --regressors`, README), the bound raised the mean validation
+#: Spearman from 0.932 to 0.940 (21 scenes; the lowest 0.858 -> 0.885) and from 0.929 to 0.939
+#: (19 scenes; 0.812 -> 0.865); a bound of 2x did about as well (0.936, 0.944), 8x less
+#: (0.933, 0.936).
 PRICE_LATITUDE = 4.0
 
 
