@@ -332,7 +332,8 @@ def _list_programs(costs, plain, rows, models: dict) -> None:
     for group, genome, seconds in sorted(rows, key=lambda r: r[2]):
         counts = np.bincount(genome[:, 0], minlength=len(FAMILIES))
         families = " ".join(f"{f} {c}" for f, c in zip(FAMILIES, counts) if c)
-        predicted = "".join(f" {model.seconds(genome[None])[0] / plain:9.2f}x" for model in models.values())
+        predicted = "".join(f" {model.seconds(genome[None])[0] / plain:9.2f}x"
+                            for model in models.values())
         print(f"  {group:11s} {seconds / plain:6.2f}x {costs.of(genome) / plain_ops:9.2f}x{predicted}  {families}")
     for label, model in models.items():
         slopes = zip([*FAMILIES, "linearisation"], [*model.family_slopes, model.lin_slope])
@@ -356,10 +357,9 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     model = (CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]))
              if mixed.any() or bred.any() else None)
     if programs:  # this code's model, and the same fit with its priced slopes unbounded
-        unbounded = (CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]),
-                                   latitude=np.inf) if model is not None else None)
-        _list_programs(costs, plain, rows, {"predicted": model, "unbounded": unbounded}
-                       if model is not None else {})
+        models = {} if model is None else {"predicted": model, "unbounded": CostModel.fit(
+            costs, plain, list(genomes[searched]), list(seconds[searched]), latitude=np.inf)}
+        _list_programs(costs, plain, rows, models)
     print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {bred.sum()} bred, {val.sum()} "
           f"validation and {(~cal & ~val & ~mixed & ~bred).sum()} other timed programs; validation times "
           f"{seconds[val].min() / plain:.1f}x-{seconds[val].max() / plain:.1f}x no AA")
@@ -444,5 +444,6 @@ def summary(found: dict[str, dict[str, float]]) -> None:
     print(f"over {len(found)} scenes: mean Spearman (scenes at 0.9 or more), lowest")
     for label in next(iter(found.values())):
         values = [f[label] for f in found.values() if label in f]
-        print(f"  {label:65s} {np.mean(values):.3f} ({sum(v >= 0.9 for v in values)}/{len(values)}), "
+        reached = sum(v >= 0.9 for v in values)
+        print(f"  {label:65s} {np.mean(values):.3f} ({reached}/{len(values)}), "
               f"{np.min(values):.3f}")

@@ -100,12 +100,13 @@ def test_regressor_study_bounded_fit_is_the_cost_models(latitude):
                                          rng.integers(0, 3, n), rng.integers(0, 5, n)])
                         for _ in range(24)]).astype(np.int32)
     x = _regressors(costs, genomes)
-    seconds = (1e-3 + x[:, :len(smoothjax.FAMILIES)] @ rng.uniform(1e-6, 1e-4, len(smoothjax.FAMILIES))
+    families = len(smoothjax.FAMILIES)
+    seconds = (1e-3 + x[:, :families] @ rng.uniform(1e-6, 1e-4, families)
                + 3e-5 * x[:, -2]) * np.exp(rng.normal(0, 0.1, 24))
     fit = np.arange(24) < 18
     model = CostModel.fit(costs, 1e-3, list(genomes[fit]), list(seconds[fit]), latitude=latitude)
     priced = np.zeros(x.shape[1])
-    priced[:len(smoothjax.FAMILIES)] = priced[len(smoothjax.FAMILIES) + 2] = model.slope
+    priced[:families] = priced[families + 2] = model.slope
     predicted = _averaged_fit(x, seconds, fit, prior=priced, latitude=latitude, line=model.slope)
     np.testing.assert_allclose(predicted, model.seconds(genomes), rtol=1e-6)
     if np.isfinite(latitude):  # the bound binds on these slopes (a 100x spread)

@@ -283,8 +283,8 @@ def test_cost_model_fits_one_slope_per_family():
 def test_cost_model_keeps_priced_slopes_within_its_latitude(latitude):
     """A family whose priced operations cost far more than the line through the calibration
     says (delta on fire_ripples: 10x none's price per operation, fitted to a few delta nodes in
-    slow mixed programs) gets the slope at `latitude` times the line's, the others stay within it, and
-    with no bound the fit recovers the slopes; a latitude below 1 is refused."""
+    slow mixed programs) gets the slope at `latitude` times the line's, the others stay within
+    it, and with no bound the fit recovers the slopes; a latitude below 1 is refused."""
     from smoothjax._cost import NodeCosts
     from smoothjax.search import CostModel
 

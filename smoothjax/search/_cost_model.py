@@ -313,8 +313,9 @@ AVERAGED = "averaged"
 #: slope its time there does not pin down: on fire_ripples (`python -m
 #: benchmarks.probe_cost_model fire_ripples --programs`) delta's price per operation came out
 #: 4.2x the line's (none's 0.40x), the linearisation's 5.6x, and programs of 84 and 85 delta
-#: nodes that ran at 1.5x and 1.6x no AA were predicted at 4.3x and 4.6x (bounded: 3.3x, 3.5x). Replayed on two benchmark runs' timings (`python -m
-#: benchmarks.probe_cost_model ... --regressors`, README), the bound raised the mean validation
+#: nodes that ran at 1.5x and 1.6x no AA were predicted at 4.3x and 4.6x (bounded: 3.3x, 3.5x).
+#: Replayed on two benchmark runs' timings (`python -m benchmarks.probe_cost_model ...
+#: --regressors`, README), the bound raised the mean validation
 #: Spearman from 0.932 to 0.940 (21 scenes; the lowest 0.858 -> 0.885) and from 0.929 to 0.939
 #: (19 scenes; 0.812 -> 0.865); a bound of 2x did about as well (0.936, 0.944), 8x less
 #: (0.933, 0.936).
@@ -322,7 +323,8 @@ PRICE_LATITUDE = 4.0
 
 
 def _nonnegative_fit(design: np.ndarray, seconds: np.ndarray, power: float,
-                     lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> np.ndarray:
+                     lower: np.ndarray | None = None,
+                     upper: np.ndarray | None = None) -> np.ndarray:
     """Non-negative least squares of `seconds` on the columns of `design`, each residual divided
     by its time to the `power` (columns scaled to their largest value, so that the solver weighs
     them alike); with `lower` and `upper`, each coefficient is kept within its bounds instead."""
@@ -339,18 +341,24 @@ def _fit_in(design: np.ndarray, seconds: np.ndarray, weighting: str,
             lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> np.ndarray:
     """`_nonnegative_fit`'s coefficients in a `RESIDUAL_WEIGHTINGS` entry, or for `AVERAGED`
     the mean of all of theirs."""
-    powers = RESIDUAL_WEIGHTINGS.values() if weighting == AVERAGED else [RESIDUAL_WEIGHTINGS[weighting]]
-    return np.mean([_nonnegative_fit(design, seconds, power, lower, upper) for power in powers], axis=0)
+    powers = (RESIDUAL_WEIGHTINGS.values() if weighting == AVERAGED
+              else [RESIDUAL_WEIGHTINGS[weighting]])
+    return np.mean([_nonnegative_fit(design, seconds, power, lower, upper) for power in powers],
+                   axis=0)
 
 
-def priced_bounds(active: Sequence[int], slope: float, latitude: float) -> tuple[np.ndarray, np.ndarray]:
+def priced_bounds(active: Sequence[int], slope: float,
+                  latitude: float) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
     """Bounds on the coefficients of a `_calibration_design` with `active` regressors: the
     family and linearisation slopes within `latitude` of `slope` (they price operations of the
-    table), the intercept and the other slopes (boundaries, loops) non-negative."""
+    table), the intercept and the other slopes (boundaries, loops) non-negative; (None, None)
+    for an infinite latitude (every coefficient non-negative: `_nonnegative_fit`'s default)."""
+    if not np.isfinite(latitude):
+        return None, None
     priced = set(range(len(FAMILIES))) | {len(FAMILIES) + 2}
     lower, upper = np.zeros(len(active) + 1), np.full(len(active) + 1, np.inf)
     for j, column in enumerate(active, start=1):
-        if column in priced and np.isfinite(latitude):
+        if column in priced:
             lower[j], upper[j] = slope / latitude, slope * latitude
     return lower, upper
 
@@ -481,8 +489,8 @@ class CostModel:
         family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope = (
             _fit_regressors(costs, genomes, seconds, slope, weighting, latitude))
         return cls(costs, float(intercept), float(slope), plain_seconds, list(genomes), seconds,
-                   family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope, weighting,
-                   latitude)
+                   family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope,
+                   weighting, latitude)
 
     def refit(self, genomes: Sequence[np.ndarray], seconds: Sequence[float]) -> "CostModel":
         """The model fitted to its calibration plus more measured genomes (for example the
