@@ -193,19 +193,24 @@ def _class_costs(scene, head) -> dict[str, "_cost.NodeCosts"]:
             for label, price_of in only.items()}
 
 
-def _averaged_fit(x, y, fit, shrink=0.0, prior=None, latitude=np.inf, line=0.0):
+def _averaged_fit(x, y, fit, shrink=0.0, prior=None, latitude=np.inf, line=0.0,
+                  boundary_cap=np.inf):
     """`CostModel`'s averaged fit (`AVERAGED`: the mean of the `RESIDUAL_WEIGHTINGS` fits) of
     `y` on an intercept and the columns of `x` that some row of `fit` has, on the rows `fit`;
     predictions for every row. With `shrink` > 0, each slope is pulled toward its `prior`
     (default 0) by a penalty row weighing `shrink` times the column's own (weighted) data; an
     absent column gets its prior. With a finite `latitude` (`x` in the layout of
     `_regressors`), the priced slopes are kept within it of `line` instead, as the cost model
-    keeps them (`priced_bounds`)."""
+    keeps them (`priced_bounds`), and the two Monte Carlo boundary slopes (seconds per sample
+    drawn or reduced) at most `boundary_cap` times `line`."""
     prior = np.zeros(x.shape[1]) if prior is None else prior
     active = np.flatnonzero(np.any(x[fit] > 0, axis=0))
     design = np.hstack([np.ones((len(x), 1)), x[:, active]])[fit]
     if np.isfinite(latitude):
-        coef = _fit_in(design, y[fit], AVERAGED, *priced_bounds(active, line, latitude))
+        lower, upper = priced_bounds(active, line, latitude)
+        boundaries = np.isin(active, [len(FAMILIES), len(FAMILIES) + 1])
+        upper[1:][boundaries] = boundary_cap * line
+        coef = _fit_in(design, y[fit], AVERAGED, lower, upper)
     else:
         coef = np.mean([_shrunk_fit(design, y[fit], power, shrink, prior[active])
                         for power in RESIDUAL_WEIGHTINGS.values()], axis=0)
@@ -234,6 +239,12 @@ SHRINKS = (0.01, 0.1, 1.0, 10.0)
 #: model's; inf: the model before it, slopes only non-negative).
 LATITUDES = (2.0, PRICE_LATITUDE, 8.0, np.inf)
 
+#: Caps on the Monte Carlo boundary slopes (seconds per sample drawn afresh or reduced, in
+#: multiples of the line's seconds per priced operation) that `regressor_study` tries with the
+#: cost model's fit, whose boundary slopes are only non-negative: on bricks they came out 66x
+#: the line and priced programs of two Monte Carlo nodes at 3.6x no AA that ran at 1.4x.
+BOUNDARY_CAPS = (16.0, 4.0, 1.0)
+
 #: Spreads of the timing noise whose ceiling on the validation Spearman `regressor_study`
 #: prints (coefficients of variation of a program's time: 2% to 5% measured for ratios of 40
 #: and 5 runs on sin_quadratic, `StaticTimer`; 10% for a margin).
@@ -260,8 +271,9 @@ def regressor_study(scene, head, costs, genomes, seconds, searched, val) -> dict
     boundaries and loops at 0; `SHRINKS`); and the ceiling that timing noise alone puts on the
     correlation (`noise_ceiling`); prints them. The regressor sets and the shrunk fits are
     fitted with the slopes only non-negative (the model until `PRICE_LATITUDE`); the cost
-    model's own fit, with its priced slopes within each of `LATITUDES` of the line, is
-    printed after them."""
+    model's own fit, with its priced slopes within each of `LATITUDES` of the line, and at
+    `PRICE_LATITUDE` with its boundary slopes capped (`BOUNDARY_CAPS`), is printed after
+    them."""
     by_class = _class_costs(scene, head)
     totals = np.stack([c.of(genomes) for c in by_class.values()], axis=-1)
     base = _regressors(costs, genomes)
@@ -291,6 +303,10 @@ def regressor_study(scene, head, costs, genomes, seconds, searched, val) -> dict
         predictions[f"this code's regressors, priced slopes within {latitude:g}x of the line"] = (
             _averaged_fit(base, seconds, searched, prior=at_line, latitude=latitude,
                           line=model_line)[val])
+    for cap in BOUNDARY_CAPS:
+        predictions[f"the cost model's fit, boundary slopes at most {cap:g}x the line"] = (
+            _averaged_fit(base, seconds, searched, prior=at_line, latitude=PRICE_LATITUDE,
+                          line=model_line, boundary_cap=cap)[val])
     found = {f"regressors: ceiling of timing noise of {spread:.0%}":
              noise_ceiling(seconds[val], spread) for spread in NOISE_SPREADS}
     for key, value in found.items():
@@ -321,20 +337,22 @@ def _attributed(jaxpr):
 
 
 def _list_programs(costs, plain, rows, models: dict) -> None:
-    """Every timed program, fastest first: its group, time and priced operations relative to no
-    AA's (the table's price of the all-`none` program), the time each of `models` (label ->
+    """Every timed program, fastest first: its group, time, priced operations and those of its
+    linearisation relative to no AA's (the table's price of the all-`none` program; the
+    linearisation's are not in the priced operations), the time each of `models` (label ->
     `CostModel`; none where the search timed no mixed programs) predicts, and its nodes per
     family; then each model's price per priced operation, per family and for the
     linearisation, over the slope of its line through the calibration."""
     plain_ops = costs.of(np.full_like(rows[0][1], [FAMILIES.index("none"), 0, 0]))
-    print("  group        time  priced ops" + "".join(f" {label:>10s}" for label in models)
+    print("  group        time  priced ops  lin ops" + "".join(f" {label:>10s}" for label in models)
           + "  families (nodes)")
     for group, genome, seconds in sorted(rows, key=lambda r: r[2]):
         counts = np.bincount(genome[:, 0], minlength=len(FAMILIES))
         families = " ".join(f"{f} {c}" for f, c in zip(FAMILIES, counts) if c)
         predicted = "".join(f" {model.seconds(genome[None])[0] / plain:9.2f}x"
                             for model in models.values())
-        print(f"  {group:11s} {seconds / plain:6.2f}x {costs.of(genome) / plain_ops:9.2f}x{predicted}  {families}")
+        print(f"  {group:11s} {seconds / plain:6.2f}x {costs.of(genome) / plain_ops:9.2f}x "
+              f"{costs.linearisation(genome) / plain_ops:7.2f}x{predicted}  {families}")
     for label, model in models.items():
         slopes = zip([*FAMILIES, "linearisation"], [*model.family_slopes, model.lin_slope])
         print(f"  {label}: price per priced operation over the line's: "

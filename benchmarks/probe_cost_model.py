@@ -28,7 +28,8 @@ place of the family sums, and with each family's node count added (calibrated as
 and each validation program left out of a fit to every other timed program); this code's
 regressors with their slopes shrunk toward the priced-operations line; the cost model's fit
 with its priced slopes kept within 2x, 4x (`PRICE_LATITUDE`, this code's model), 8x of the
-line or unbounded (the model before it); and the ceiling that timing noise of 5% and 10% alone
+line or unbounded (the model before it), and at 4x with its Monte Carlo boundary slopes capped
+at 16, 4 and 1 times the line's; and the ceiling that timing noise of 5% and 10% alone
 would put on the validation Spearman.
 With `--programs`, first every timed program: time, priced operations and (where the search
 timed mixed programs) this code's model's prediction relative to no AA's, and its nodes per

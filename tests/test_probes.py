@@ -114,6 +114,30 @@ def test_regressor_study_bounded_fit_is_the_cost_models(latitude):
         assert not np.allclose(predicted, free.seconds(genomes), rtol=1e-3)
 
 
+@pytest.mark.parametrize("cap", [1.0, 4.0, np.inf])
+def test_regressor_study_caps_the_boundary_slopes(cap):
+    """The regressor study's fit with capped Monte Carlo boundary slopes: timings whose reduced
+    samples cost 50x the line's price per operation get a slope of at most `cap` times the line
+    for them (exactly the cap where it binds) and the fit recovers them uncapped."""
+    import smoothjax
+    from benchmarks._cost_probe import _averaged_fit
+
+    families = len(smoothjax.FAMILIES)
+    rng = np.random.default_rng(7)
+    x = np.zeros((24, families + 4))
+    x[:, 0] = rng.uniform(100, 1000, 24)  # gaussian's priced operations
+    x[:, families + 1] = rng.uniform(0, 20, 24)  # samples reduced
+    line = 1.0
+    seconds = 5.0 + line * x[:, 0] + 50.0 * line * x[:, families + 1]
+    predicted = _averaged_fit(x, seconds, np.ones(24, bool), latitude=4.0, line=line,
+                              boundary_cap=cap)
+    slopes = np.linalg.lstsq(np.column_stack([np.ones(24), x[:, [0, families + 1]]]), predicted,
+                             rcond=None)[0]
+    np.testing.assert_allclose(slopes[2], min(cap, 50.0) * line, rtol=1e-6)
+    if np.isinf(cap):
+        np.testing.assert_allclose(predicted, seconds, rtol=1e-9)
+
+
 def test_held_out_predictions_refit_without_each_program():
     """The cost probe's leave-one-out: each weighting's prediction of a program is the fit to
     the others, exact on timings a non-negative model explains, and on noisy ones the refit
