@@ -16,9 +16,9 @@ from smoothjax import FAMILIES, _cost
 from smoothjax.render import pixel_grid
 from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
-from smoothjax.search._cost_model import (AVERAGED, PRICE_LATITUDE, RESIDUAL_WEIGHTINGS,
-                                          _calibration_design, _fit_in, _regressors, priced_bounds,
-                                          source_fingerprint)
+from smoothjax.search._cost_model import (AVERAGED, BOUNDARY_CAP, PRICE_LATITUDE,
+                                          RESIDUAL_WEIGHTINGS, _calibration_design, _fit_in,
+                                          _regressors, priced_bounds, source_fingerprint)
 from smoothjax.search._cost_model import _nonnegative_fit as fit_in_weighting
 from smoothjax.search._genetic import Operators, calibration_presets, mixed_genomes
 from smoothjax.search._search import MIXED_CALIBRATION_SEED
@@ -194,23 +194,21 @@ def _class_costs(scene, head) -> dict[str, "_cost.NodeCosts"]:
 
 
 def _averaged_fit(x, y, fit, shrink=0.0, prior=None, latitude=np.inf, line=0.0,
-                  boundary_cap=np.inf):
+                  boundary_cap=BOUNDARY_CAP):
     """`CostModel`'s averaged fit (`AVERAGED`: the mean of the `RESIDUAL_WEIGHTINGS` fits) of
     `y` on an intercept and the columns of `x` that some row of `fit` has, on the rows `fit`;
     predictions for every row. With `shrink` > 0, each slope is pulled toward its `prior`
     (default 0) by a penalty row weighing `shrink` times the column's own (weighted) data; an
     absent column gets its prior. With a finite `latitude` (`x` in the layout of
-    `_regressors`), the priced slopes are kept within it of `line` instead, as the cost model
-    keeps them (`priced_bounds`), and the two Monte Carlo boundary slopes (seconds per sample
-    drawn or reduced) at most `boundary_cap` times `line`."""
+    `_regressors`), the priced slopes are kept within it of `line` instead, and the two Monte
+    Carlo boundary slopes (seconds per sample drawn or reduced) at most `boundary_cap` times
+    `line`, as the cost model keeps them (`priced_bounds`)."""
     prior = np.zeros(x.shape[1]) if prior is None else prior
     active = np.flatnonzero(np.any(x[fit] > 0, axis=0))
     design = np.hstack([np.ones((len(x), 1)), x[:, active]])[fit]
     if np.isfinite(latitude):
-        lower, upper = priced_bounds(active, line, latitude)
-        boundaries = np.isin(active, [len(FAMILIES), len(FAMILIES) + 1])
-        upper[1:][boundaries] = boundary_cap * line
-        coef = _fit_in(design, y[fit], AVERAGED, lower, upper)
+        bounds = priced_bounds(active, line, latitude, boundary_cap)
+        coef = _fit_in(design, y[fit], AVERAGED, *bounds)
     else:
         coef = np.mean([_shrunk_fit(design, y[fit], power, shrink, prior[active])
                         for power in RESIDUAL_WEIGHTINGS.values()], axis=0)
@@ -241,9 +239,8 @@ LATITUDES = (2.0, PRICE_LATITUDE, 8.0, np.inf)
 
 #: Caps on the Monte Carlo boundary slopes (seconds per sample drawn afresh or reduced, in
 #: multiples of the line's seconds per priced operation) that `regressor_study` tries with the
-#: cost model's fit, whose boundary slopes are only non-negative: on bricks they came out 66x
-#: the line and priced programs of two Monte Carlo nodes at 3.6x no AA that ran at 1.4x.
-BOUNDARY_CAPS = (16.0, 4.0, 1.0)
+#: cost model's fit (`BOUNDARY_CAP`: the model's; inf: the model of 04cd6e4 to b43804a).
+BOUNDARY_CAPS = (np.inf, 16.0, BOUNDARY_CAP, 4.0, 2.0, 1.0)
 
 #: Spreads of the timing noise whose ceiling on the validation Spearman `regressor_study`
 #: prints (coefficients of variation of a program's time: 2% to 5% measured for ratios of 40
@@ -342,7 +339,8 @@ def _list_programs(costs, plain, rows, models: dict) -> None:
     linearisation's are not in the priced operations), the time each of `models` (label ->
     `CostModel`; none where the search timed no mixed programs) predicts, and its nodes per
     family; then each model's price per priced operation, per family and for the
-    linearisation, over the slope of its line through the calibration."""
+    linearisation, over the slope of its line through the calibration, and of a Monte Carlo
+    boundary's sample drawn or reduced in the same unit."""
     plain_ops = costs.of(np.full_like(rows[0][1], [FAMILIES.index("none"), 0, 0]))
     print("  group        time  priced ops  lin ops" + "".join(f" {label:>10s}" for label in models)
           + "  families (nodes)")
@@ -355,8 +353,10 @@ def _list_programs(costs, plain, rows, models: dict) -> None:
               f"{costs.linearisation(genome) / plain_ops:7.2f}x{predicted}  {families}")
     for label, model in models.items():
         slopes = zip([*FAMILIES, "linearisation"], [*model.family_slopes, model.lin_slope])
+        draw, reduce = model.boundary_slopes / model.slope
         print(f"  {label}: price per priced operation over the line's: "
-              + ", ".join(f"{name} {value / model.slope:.2f}" for name, value in slopes))
+              + ", ".join(f"{name} {value / model.slope:.2f}" for name, value in slopes)
+              + f"; per boundary sample drawn {draw:.1f}, reduced {reduce:.1f}")
 
 
 def report(name: str, out, budget, trace: bool, source: str | None,
@@ -374,9 +374,13 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     # programs), where the search timed mixed programs.
     model = (CostModel.fit(costs, plain, list(genomes[searched]), list(seconds[searched]))
              if mixed.any() or bred.any() else None)
-    if programs:  # this code's model, and the same fit with its priced slopes unbounded
-        models = {} if model is None else {"predicted": model, "unbounded": CostModel.fit(
-            costs, plain, list(genomes[searched]), list(seconds[searched]), latitude=np.inf)}
+    if programs:  # this code's model; the same fit with its boundary slopes uncapped (the model
+        # of 04cd6e4 to b43804a) and with every slope unbounded (the model before)
+        calibration = list(genomes[searched]), list(seconds[searched])
+        models = {} if model is None else {
+            "predicted": model,
+            "uncapped": CostModel.fit(costs, plain, *calibration, boundary_cap=np.inf),
+            "unbounded": CostModel.fit(costs, plain, *calibration, latitude=np.inf)}
         _list_programs(costs, plain, rows, models)
     print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {bred.sum()} bred, {val.sum()} "
           f"validation and {(~cal & ~val & ~mixed & ~bred).sum()} other timed programs; validation times "

@@ -28,12 +28,14 @@ place of the family sums, and with each family's node count added (calibrated as
 and each validation program left out of a fit to every other timed program); this code's
 regressors with their slopes shrunk toward the priced-operations line; the cost model's fit
 with its priced slopes kept within 2x, 4x (`PRICE_LATITUDE`, this code's model), 8x of the
-line or unbounded (the model before it), and at 4x with its Monte Carlo boundary slopes capped
-at 16, 4 and 1 times the line's; and the ceiling that timing noise of 5% and 10% alone
+line or unbounded (the model before it), and at 4x with its Monte Carlo boundary slopes
+uncapped (the model before the cap) or capped at 16, 8 (`BOUNDARY_CAP`, this code's model), 4,
+2 and 1 times the line's; and the ceiling that timing noise of 5% and 10% alone
 would put on the validation Spearman.
-With `--programs`, first every timed program: time, priced operations and (where the search
-timed mixed programs) this code's model's prediction relative to no AA's, and its nodes per
-family.
+With `--programs`, first every timed program: time, priced operations, its linearisation's
+operations and (where the search timed mixed programs) the predictions of this code's model,
+of the same fit with its Monte Carlo boundary slopes uncapped and with every slope unbounded,
+relative to no AA's, and its nodes per family; then each model's prices over its line's.
 
     python -m benchmarks.probe_cost_model checkerboard_bumps --commit 846d70b
     python -m benchmarks.probe_cost_model all --commit 098e3d8   # every scene, then the means

@@ -580,9 +580,11 @@ def test_a_selection_reads_its_cases_means_only():
 
 def test_cost_model_fits_mc_boundaries():
     """Timings that charge each Monte Carlo boundary on top of the family slopes are fitted
-    exactly once the calibration has mixed programs; the presets alone cannot tell the two
-    apart and mispredict a mixed program."""
+    exactly once the calibration has mixed programs (with the boundary slopes uncapped); the
+    presets alone cannot tell the two apart and mispredict a mixed program; capped, a boundary
+    slope above the cap stays at it."""
     from smoothjax.search import CostModel
+    from smoothjax.search._cost_model import BOUNDARY_CAP
 
     costs = _fan_costs()
     fams = smoothjax.FAMILIES
@@ -598,11 +600,20 @@ def test_cost_model_fits_mc_boundaries():
     mixed = [_genome(g, ("mc", 1), ("mc", 1), ("mc", 1)), _genome(("mc", 1), ("mc", 1), ("mc", 3), g),
              _genome(b, ("mc", 3), g, ("mc", 0)), _genome(("mc", 2), b, b, g)]
     probe = _genome(("mc", 2), b, ("mc", 1), ("mc", 1))
-    model = CostModel.fit(costs, 1e-3, presets + mixed, [seconds(x) for x in presets + mixed])
+    calibration = presets + mixed, [seconds(x) for x in presets + mixed]
+    model = CostModel.fit(costs, 1e-3, *calibration, boundary_cap=np.inf)
     assert model.seconds(probe[None])[0] == pytest.approx(seconds(probe), rel=1e-6)
     assert model.boundary_slopes.tolist() == pytest.approx([4e-3, 1e-3], rel=1e-6)
     presets_only = CostModel.fit(costs, 1e-3, presets, [seconds(x) for x in presets])
     assert abs(presets_only.seconds(probe[None])[0] / seconds(probe) - 1) > 0.05
+    # A sample drawn here costs about 30 of the line's operations: the default cap holds the
+    # draws' slope at `BOUNDARY_CAP` operations, and no boundary slope goes past it.
+    capped = CostModel.fit(costs, 1e-3, *calibration)
+    assert capped.boundary_slopes[0] == pytest.approx(BOUNDARY_CAP * capped.slope, rel=1e-6)
+    assert np.all(capped.boundary_slopes <= BOUNDARY_CAP * capped.slope * (1 + 1e-9))
+    assert capped.refit([probe], [seconds(probe)]).boundary_cap == BOUNDARY_CAP
+    with pytest.raises(ValueError, match="boundary_cap must be positive"):
+        CostModel.fit(costs, 1e-3, *calibration, boundary_cap=0.0)
 
 
 def test_prepare_calibrates_on_mixed_programs(setup):

@@ -321,6 +321,19 @@ AVERAGED = "averaged"
 #: (0.933, 0.936).
 PRICE_LATITUDE = 4.0
 
+#: The most the cost model lets a sample drawn afresh or reduced at a Monte Carlo group's
+#: boundary (`NodeCosts.mc_boundaries`) cost, in priced operations at the calibration line's
+#: price: a draw is a few operations per sample (random bits, their conversion, a scale and a
+#: shift), a reduction to (mean, variance) two or three. Only non-negative, the boundary slopes
+#: took up what the family slopes, held within `PRICE_LATITUDE`, could not: on bricks (`python
+#: -m benchmarks.probe_cost_model bricks --programs --out benchmarks/results/bounded --commit
+#: cc03421`, its "uncapped" model) a reduced sample came out at 66 operations' price, and
+#: programs with two Monte Carlo nodes that ran at 1.3x and 1.4x no AA were predicted at 3.7x
+#: and 3.6x (capped: 1.9x, 1.9x). Replayed on three runs' timings (README), capped at 8 the
+#: validation Spearman reached 0.9 on 7/7, 19/19 and 19/21 scenes (uncapped 6/7, 17/19, 18/21;
+#: means 0.954, 0.945, 0.931 against 0.944, 0.939, 0.940).
+BOUNDARY_CAP = 8.0
+
 
 def _nonnegative_fit(design: np.ndarray, seconds: np.ndarray, power: float,
                      lower: np.ndarray | None = None,
@@ -347,19 +360,23 @@ def _fit_in(design: np.ndarray, seconds: np.ndarray, weighting: str,
                    axis=0)
 
 
-def priced_bounds(active: Sequence[int], slope: float,
-                  latitude: float) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
+def priced_bounds(active: Sequence[int], slope: float, latitude: float,
+                  boundary_cap: float = BOUNDARY_CAP,
+                  ) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
     """Bounds on the coefficients of a `_calibration_design` with `active` regressors: the
     family and linearisation slopes within `latitude` of `slope` (they price operations of the
-    table), the intercept and the other slopes (boundaries, loops) non-negative; (None, None)
-    for an infinite latitude (every coefficient non-negative: `_nonnegative_fit`'s default)."""
+    table), the boundary slopes (seconds per sample) between 0 and `boundary_cap` times
+    `slope`, the intercept and the loop slope non-negative; (None, None) for an infinite
+    latitude (every coefficient non-negative: `_nonnegative_fit`'s default)."""
     if not np.isfinite(latitude):
         return None, None
-    priced = set(range(len(FAMILIES))) | {len(FAMILIES) + 2}
+    families = len(FAMILIES)
     lower, upper = np.zeros(len(active) + 1), np.full(len(active) + 1, np.inf)
     for j, column in enumerate(active, start=1):
-        if column in priced:
+        if column < families or column == families + 2:
             lower[j], upper[j] = slope / latitude, slope * latitude
+        elif column < families + 2:
+            upper[j] = slope * boundary_cap
     return lower, upper
 
 
@@ -372,10 +389,12 @@ def _calibration_design(costs: NodeCosts, genomes: Any) -> tuple[np.ndarray, lis
 
 
 def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float,
-                    weighting: str = AVERAGED, latitude: float = PRICE_LATITUDE):
+                    weighting: str = AVERAGED, latitude: float = PRICE_LATITUDE,
+                    boundary_cap: float = BOUNDARY_CAP):
     """Non-negative least squares of seconds on [1, every regressor some calibration genome
     has], in `weighting` (`_fit_in`), the family and linearisation slopes kept within
-    `latitude` of `fallback_slope` (`priced_bounds`); families and a linearisation without
+    `latitude` of `fallback_slope` and the boundary slopes below `boundary_cap` times it
+    (`priced_bounds`); families and a linearisation without
     operations in any calibration genome get `fallback_slope` (priced operations like any
     others), absent boundaries and loops 0 (their operations are in the families' already,
     once). Returns (intercept, family slopes, boundary slopes, linearisation slope, loop
@@ -385,7 +404,8 @@ def _fit_regressors(costs: NodeCosts, genomes, seconds, fallback_slope: float,
     if len(genomes) < len(active) + 1:
         return 0.0, None, None, 0.0, 0.0
     seconds = np.asarray(seconds, float)
-    coef = _fit_in(design, seconds, weighting, *priced_bounds(active, fallback_slope, latitude))
+    coef = _fit_in(design, seconds, weighting,
+                   *priced_bounds(active, fallback_slope, latitude, boundary_cap))
     slopes = np.concatenate([np.full(families, fallback_slope), np.zeros(2), [fallback_slope, 0.0]])
     slopes[active] = coef[1:]
     return (float(coef[0]), slopes[:families], slopes[families:families + 2], float(slopes[-2]),
@@ -424,7 +444,8 @@ class CostModel:
       `family_intercept`: the fit per family, boundary, linearisation and loop operations (None:
       `slope` for every family and no boundary, linearisation or loop term); `weighting`: the
       `RESIDUAL_WEIGHTINGS` entry the fit was made in, or `AVERAGED`; `latitude`: the bound's
-      factor (inf: slopes only kept non-negative).
+      factor (inf: slopes only kept non-negative); `boundary_cap`: the most a boundary's
+      sample costs, in priced operations at the line's price (with a finite latitude).
     - `plain_seconds`: the no-antialiasing program's measured time (times are reported relative
       to it).
     - `fit_genomes`, `fit_seconds`: the calibration measurements.
@@ -450,6 +471,7 @@ class CostModel:
     loop_slope: float = 0.0
     weighting: str = AVERAGED
     latitude: float = PRICE_LATITUDE
+    boundary_cap: float = BOUNDARY_CAP
 
     def seconds(self, genomes: Any) -> np.ndarray:
         if self.family_slopes is None:
@@ -470,14 +492,19 @@ class CostModel:
     @classmethod
     def fit(cls, costs: NodeCosts, plain_seconds: float, genomes: Sequence[np.ndarray],
             seconds: Sequence[float], weighting: str = AVERAGED,
-            latitude: float = PRICE_LATITUDE) -> "CostModel":
+            latitude: float = PRICE_LATITUDE,
+            boundary_cap: float = BOUNDARY_CAP) -> "CostModel":
         """The model fitted to measured `seconds` of `genomes` (no timing): the global line
         (least squares, slope kept positive) and the per-family and boundary slopes, in the
         residual `weighting` (a `RESIDUAL_WEIGHTINGS` key, or `AVERAGED`: the mean of their
-        fits), the priced slopes within `latitude` of the line's (`priced_bounds`)."""
+        fits), the priced slopes within `latitude` of the line's and the boundary slopes at most
+        `boundary_cap` times it (`priced_bounds`; an infinite latitude bounds neither)."""
         if not latitude >= 1:
             raise ValueError(f"CostModel.fit: latitude must be at least 1 (a factor of the "
                              f"line's slope), got {latitude!r}")
+        if not boundary_cap > 0:
+            raise ValueError(f"CostModel.fit: boundary_cap must be positive (priced operations "
+                             f"per sample), got {boundary_cap!r}")
         if weighting != AVERAGED and weighting not in RESIDUAL_WEIGHTINGS:
             raise ValueError(f"CostModel.fit: unknown residual weighting {weighting!r}; the "
                              f"weightings are {[*RESIDUAL_WEIGHTINGS, AVERAGED]}")
@@ -487,16 +514,17 @@ class CostModel:
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
         family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope = (
-            _fit_regressors(costs, genomes, seconds, slope, weighting, latitude))
+            _fit_regressors(costs, genomes, seconds, slope, weighting, latitude, boundary_cap))
         return cls(costs, float(intercept), float(slope), plain_seconds, list(genomes), seconds,
                    family_slopes, family_intercept, boundary_slopes, lin_slope, loop_slope,
-                   weighting, latitude)
+                   weighting, latitude, boundary_cap)
 
     def refit(self, genomes: Sequence[np.ndarray], seconds: Sequence[float]) -> "CostModel":
         """The model fitted to its calibration plus more measured genomes (for example the
         frontier's, as they are timed)."""
         return self.fit(self.costs, self.plain_seconds, list(self.fit_genomes) + list(genomes),
-                        list(self.fit_seconds) + list(seconds), self.weighting, self.latitude)
+                        list(self.fit_seconds) + list(seconds), self.weighting, self.latitude,
+                        self.boundary_cap)
 
     def validate(self, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> dict[str, Any]:
         """Real timings of `genomes` against the predictions: Spearman's rank correlation and
