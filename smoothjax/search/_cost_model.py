@@ -436,7 +436,9 @@ class CostModel:
     scenes, the noise's impulse loops: priced once, they are most of the time of every
     program that samples the noise). The family and linearisation slopes stay within
     `latitude` (`PRICE_LATITUDE`) of the line's: each prices the table's operations, which
-    a calibration dominated by slow programs may not pin down for a family they hold little of.
+    a calibration dominated by slow programs may not pin down for a family they hold little of;
+    and a boundary's sample costs at most `boundary_cap` (`BOUNDARY_CAP`) operations at the
+    line's price, so that the boundaries do not take up what those bounds hold back.
 
     - `costs`: the per-node, per-family operation table.
     - `intercept`, `slope`: the line through all calibration points (seconds against priced
