@@ -18,7 +18,8 @@ from smoothjax.scenes import get_scene
 from smoothjax.search import CostModel, GeneticConfig, StaticTimer, spearman
 from smoothjax.search._cost_model import (AVERAGED, BOUNDARY_CAP, PRICE_LATITUDE,
                                           RESIDUAL_WEIGHTINGS, _calibration_design, _fit_in,
-                                          _regressors, priced_bounds, source_fingerprint)
+                                          _regressors, priced_bounds, source_fingerprint,
+                                          weighted_system)
 from smoothjax.search._cost_model import _nonnegative_fit as fit_in_weighting
 from smoothjax.search._genetic import Operators, calibration_presets, mixed_genomes
 from smoothjax.search._search import MIXED_CALIBRATION_SEED
@@ -220,9 +221,7 @@ def _averaged_fit(x, y, fit, shrink=0.0, prior=None, latitude=np.inf, line=0.0,
 def _shrunk_fit(design, y, power, shrink, prior):
     """`_nonnegative_fit` in a residual weighting with the slopes (not the intercept) shrunk
     toward `prior` (see `_averaged_fit`; with `shrink` 0, that fit itself)."""
-    scale = np.maximum(design.max(axis=0), 1e-300)
-    weight = y ** -power
-    a, b = design / scale * weight[:, None], y * weight
+    a, b, scale = weighted_system(design, y, power)
     energy = np.sqrt((a * a).sum(axis=0))[1:]
     rows = np.sqrt(shrink) * np.diag(energy)
     a = np.vstack([a, np.hstack([np.zeros((len(energy), 1)), rows])])

@@ -29,6 +29,7 @@ where they win (`benchmarks/_scene.py`).
 
 from __future__ import annotations
 
+import functools
 import os
 import shlex
 import warnings
@@ -113,6 +114,12 @@ def compiler_options_supported(options: dict) -> bool:
         compiler_options_supported(LOOP_EMITTERS)  # True with jax 0.10.2; False with 0.12.1
         ```
     """
+    return _options_compile(tuple(sorted(options.items())))
+
+
+@functools.lru_cache(maxsize=None)
+def _options_compile(options: tuple) -> bool:
+    """`compiler_options_supported`, once per process and options (a test compile each)."""
     import jax
 
     try:

@@ -270,8 +270,13 @@ def test_compare_runs_sums_search_with_and_without_validation(tmp_path, capsys):
     def record(phases, seconds, spearman=0.8):
         search = {"prepare_s": 10.0, "ours_s": 50.0, "cost_model": {"spearman": spearman}}
         search |= {"phases_s": phases} if phases else {}
+        front = [{"relative_time": 1.0, "error": 0.2}, {"relative_time": 3.0, "error": 0.1}]
+        if spearman > 0.9:  # the new frontier: half the error at 3x, a point at 2x
+            front = [front[0], {"relative_time": 2.0, "error": 0.1},
+                     {"relative_time": 3.0, "error": 0.05}]
         return {"comparison": {"ours_over_msaa_error": 0.4, "best_ours_over_msaa_error": 0.3,
-                               "msaa_time_over_ours": 4.0}, "search": search, "seconds": seconds}
+                               "msaa_time_over_ours": 4.0}, "search": search, "seconds": seconds,
+                "no_aa": {"ms": 2.0}, "ours": front}
 
     old, new = tmp_path / "old", tmp_path / "new"
     for folder, phases, spearman in ((old, None, 0.8), (new, {"validation": 20.0}, 0.95)):
@@ -283,6 +288,24 @@ def test_compare_runs_sums_search_with_and_without_validation(tmp_path, capsys):
     assert lines[0] == "1 scenes in both: a"
     assert lines[3].endswith("| 0.40 | 0.30 | 4.00 | 1 | 0.80 | 0 | 60.00 | 60.00 | 100 |")
     assert lines[4].endswith("| 0.40 | 0.30 | 4.00 | 1 | 0.95 | 1 | 60.00 | 40.00 | 100 |")
+    # Scene by scene: at times 1, 2, 3 the new frontier's errors are 1, 1/2 and 1/2 of the old's.
+    assert lines[8] == ("| a | 2.00 -> 2.00 | 0.40 -> 0.40 | 0.30 -> 0.30 | 0.80 -> 0.95 | 2 -> 3 "
+                        f"| {0.25 ** (1 / 3):.2f} |")
+    assert lines[9] == f"| geo-mean (1 scenes) | | | | | | {0.25 ** (1 / 3):.2f} (lower on 1) |"
+    assert lines[11] == ("per scene, new - old: Spearman mean +0.150, sd nan; log of the error "
+                         f"ratio at equal time mean {math.log(0.25) / 3:+.3f}, sd nan")
+
+
+@pytest.mark.parametrize("old, new, expected", [
+    ([(1.0, 0.2)], [(1.0, 0.2)], 1.0),                  # the same frontier
+    ([(1.0, 0.2), (2.0, 0.1)], [(1.0, 0.1)], 0.5 ** 0.5),  # lower at 1, level at 2
+    ([(2.0, 0.1)], [(1.0, 0.4), (2.0, 0.2)], 2.0),      # time 1: old has nothing, not counted
+    ([(2.0, 0.1)], [(1.0, 0.4)], 4.0),                  # new's 1x point is its best at 2x
+])
+def test_error_ratio_at_equal_time_compares_best_errors_within_each_time(old, new, expected):
+    from benchmarks.compare_runs import error_ratio_at_equal_time
+
+    assert error_ratio_at_equal_time(old, new) == pytest.approx(expected)
 
 
 def test_cpu_steal_is_the_steal_columns_share_of_the_cpu_time_between_two_reads(monkeypatch):

@@ -96,8 +96,8 @@ class StaticTimer:
     """Times static smoothed programs on the timing input, with a JSON cache.
 
     A program is timed alternately with the unsmoothed one, and its time recorded as the
-    median ratio of the two times the unsmoothed program's own time (`plain_seconds`, timed
-    once): on a shared machine the speed drifts between measurements minutes apart, and the
+    median of the ratios of their times, multiplied by the unsmoothed program's own time
+    (`plain_seconds`, timed once): on a shared machine the speed drifts between measurements minutes apart, and the
     ratio cancels that drift where absolute times would reorder the programs. A quick program
     gets more runs (`MIN_TIMED_SECONDS`). On sin_quadratic, repeated timings of one program
     spread by 13% in absolute seconds (5 or 40 runs), 5% as ratios of 5 runs and 2% of 40
@@ -341,13 +341,21 @@ def _nonnegative_fit(design: np.ndarray, seconds: np.ndarray, power: float,
     """Non-negative least squares of `seconds` on the columns of `design`, each residual divided
     by its time to the `power` (columns scaled to their largest value, so that the solver weighs
     them alike); with `lower` and `upper`, each coefficient is kept within its bounds instead."""
-    scale = np.maximum(design.max(axis=0), 1e-300)
-    weight = seconds ** -power
-    a, b = design / scale * weight[:, None], seconds * weight
+    a, b, scale = weighted_system(design, seconds, power)
     if lower is None:
         return scipy.optimize.nnls(a, b)[0] / scale
     bounded = scipy.optimize.lsq_linear(a, b, bounds=(lower * scale, upper * scale), method="bvls")
     return bounded.x / scale
+
+
+def weighted_system(design: np.ndarray, seconds: np.ndarray, power: float,
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(matrix, right-hand side, column scales) of `_nonnegative_fit`'s least squares: each row
+    divided by its time to the `power`, each column by its largest value (the solution of the
+    scaled system divided by the scales is the fit's)."""
+    scale = np.maximum(design.max(axis=0), 1e-300)
+    weight = seconds ** -power
+    return design / scale * weight[:, None], seconds * weight, scale
 
 
 def _fit_in(design: np.ndarray, seconds: np.ndarray, weighting: str,
