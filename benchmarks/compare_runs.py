@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import math
+import statistics
 import sys
 from pathlib import Path
 
@@ -75,15 +76,11 @@ def _spearman(record: dict) -> float:
 def _mean_and_spread(values: list[float]) -> tuple[float, float]:
     """Mean and sample standard deviation (nan for fewer than two values) of the finite values."""
     values = [v for v in values if math.isfinite(v)]
-    if not values:
-        return float("nan"), float("nan")
-    mean = sum(values) / len(values)
-    if len(values) < 2:
-        return mean, float("nan")
-    return mean, math.sqrt(sum((v - mean) ** 2 for v in values) / (len(values) - 1))
+    mean = statistics.fmean(values) if values else float("nan")
+    return mean, statistics.stdev(values) if len(values) > 1 else float("nan")
 
 
-def _scene_row(name: str, old: dict, new: dict) -> str:
+def _scene_row(name: str, old: dict, new: dict, ratio: float) -> str:
     def pair(value) -> str:
         a, b = value(old), value(new)
         return f"{a:.2f} -> {b:.2f}" if isinstance(a, float) else f"{a} -> {b}"
@@ -91,8 +88,7 @@ def _scene_row(name: str, old: dict, new: dict) -> str:
     cells = [pair(lambda r: float(r["no_aa"]["ms"])),
              pair(lambda r: r["comparison"]["ours_over_msaa_error"]),
              pair(lambda r: r["comparison"]["best_ours_over_msaa_error"]),
-             pair(_spearman), pair(lambda r: len(r["ours"])),
-             f"{error_ratio_at_equal_time(_points(old, 'ours'), _points(new, 'ours')):.2f}"]
+             pair(_spearman), pair(lambda r: len(r["ours"])), f"{ratio:.2f}"]
     return f"| {name} | " + " | ".join(cells) + " |"
 
 
@@ -105,7 +101,8 @@ def main(argv: list[str]) -> int:
     if not shared:
         print(f"no scene has a record in both {folders[0]} and {folders[1]}", file=sys.stderr)
         return 2
-    rows = [_summary([json.loads((f / f"{n}.json").read_text()) for n in shared]) for f in folders]
+    runs = [[json.loads((f / f"{n}.json").read_text()) for n in shared] for f in folders]
+    rows = [_summary(records) for records in runs]
     print(f"{len(shared)} scenes in both: {' '.join(shared)}")
     print("| | " + " | ".join(rows[0]) + " |")
     print("|---" * (len(rows[0]) + 1) + "|")
@@ -117,18 +114,17 @@ def main(argv: list[str]) -> int:
           "| new/old error at equal time |")
     print("|---" * 7 + "|")
     ratios, spearman_changes = [], []
-    for name in shared:
-        old, new = (json.loads((f / f"{name}.json").read_text()) for f in folders)
-        print(_scene_row(name, old, new))
+    for name, old, new in zip(shared, *runs):
         ratios.append(error_ratio_at_equal_time(_points(old, "ours"), _points(new, "ours")))
+        print(_scene_row(name, old, new, ratios[-1]))
         spearman_changes.append(_spearman(new) - _spearman(old))
     logs = [math.log(r) for r in ratios if math.isfinite(r)]
     log_mean, log_spread = _mean_and_spread(logs)
     print(f"| geo-mean ({len(logs)} scenes) | | | | | | "
           f"{math.exp(log_mean):.2f} (lower on {sum(r < 1 for r in ratios)}) |")
     change, change_spread = _mean_and_spread(spearman_changes)
-    print(f"\nper scene, new - old: Spearman mean {change:+.3f}, sd {change_spread:.3f}; log of the "
-          f"error ratio at equal time mean {log_mean:+.3f}, sd {log_spread:.3f}")
+    print(f"\nper scene, new - old: Spearman mean {change:+.3f}, sd {change_spread:.3f}; "
+          f"log of the error ratio at equal time mean {log_mean:+.3f}, sd {log_spread:.3f}")
     return 0
 
 

@@ -97,8 +97,9 @@ class StaticTimer:
 
     A program is timed alternately with the unsmoothed one, and its time recorded as the
     median of the ratios of their times, multiplied by the unsmoothed program's own time
-    (`plain_seconds`, timed once): on a shared machine the speed drifts between measurements minutes apart, and the
-    ratio cancels that drift where absolute times would reorder the programs. A quick program
+    (`plain_seconds`, timed once): on a shared machine the speed drifts between measurements
+    minutes apart, and the ratio cancels that drift where absolute times would reorder the
+    programs. A quick program
     gets more runs (`MIN_TIMED_SECONDS`). On sin_quadratic, repeated timings of one program
     spread by 13% in absolute seconds (5 or 40 runs), 5% as ratios of 5 runs and 2% of 40
     (coefficients of variation, `python -m benchmarks.probe_timing_noise sin_quadratic`).
