@@ -55,10 +55,12 @@ LEAVE_ONE_OUT_SCORES = {
 
 def commit_source(commit: str) -> str:
     """The `source_fingerprint` of smoothjax at a git commit of this repository."""
-    archive = subprocess.run(["git", "archive", commit, "smoothjax"], capture_output=True, check=True).stdout
+    archive = subprocess.run(["git", "archive", commit, "smoothjax"], capture_output=True,
+                             check=True).stdout
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
         return source_fingerprint({m.name[len("smoothjax/"):]: tar.extractfile(m).read()
-                                   for m in tar.getmembers() if m.isfile() and m.name.endswith(".py")})
+                                   for m in tar.getmembers()
+                                   if m.isfile() and m.name.endswith(".py")})
 
 
 def used_loop_emitters(search: dict) -> bool:
@@ -93,7 +95,8 @@ def _measured(name, width, height, out, budget, source):
     # The random mixed programs the search calibrated on with the presets (`prepare`), and the
     # individuals it refitted its model with (`bred_calibration`; older searches had none).
     ops = Operators(nodes, GeneticConfig(families=FAMILIES))
-    mixed = mixed_genomes(ops, budget.mixed_calibration, np.random.default_rng(MIXED_CALIBRATION_SEED))
+    mixed = mixed_genomes(ops, budget.mixed_calibration,
+                          np.random.default_rng(MIXED_CALIBRATION_SEED))
     bred = np.asarray(checkpoint["bred_genomes"], np.int32) if "bred_genomes" in checkpoint else []
     picks = _validation_picks(evaluated, [*guesses, *mixed, *bred], budget, timer, record)
     rows = [(group, np.asarray(g, np.int32), timer.cached_seconds(g))
@@ -382,7 +385,8 @@ def report(name: str, out, budget, trace: bool, source: str | None,
             "unbounded": CostModel.fit(costs, plain, *calibration, latitude=np.inf)}
         _list_programs(costs, plain, rows, models)
     print(f"{name}: {cal.sum()} presets, {mixed.sum()} mixed, {bred.sum()} bred, {val.sum()} "
-          f"validation and {(~cal & ~val & ~mixed & ~bred).sum()} other timed programs; validation times "
+          f"validation and {(~cal & ~val & ~mixed & ~bred).sum()} other timed programs; "
+          "validation times "
           f"{seconds[val].min() / plain:.1f}x-{seconds[val].max() / plain:.1f}x no AA")
     if regressors:
         return regressor_study(scene, head, costs, genomes, seconds, searched, val)
@@ -446,11 +450,14 @@ def report(name: str, out, budget, trace: bool, source: str | None,
     for fit, held in _splits(cal, val, np.random.default_rng(0)):
         draws["per family, presets only"].append(
             spearman(_nonnegative_fit(regressors["per family"], seconds, cal)[held], seconds[held]))
-        for label in ("per family", "per family + mc boundaries", "per family + mc boundaries + linearisation"):
+        for label in ("per family", "per family + mc boundaries",
+                      "per family + mc boundaries + linearisation"):
             predicted = _nonnegative_fit(regressors[label], seconds, fit)[held]
             draws[label].append(spearman(predicted, seconds[held]))
-        predicted = _nonnegative_fit(regressors["per family + mc boundaries"], seconds, fit, power=1.0)
-        draws["per family + mc boundaries, relative"].append(spearman(predicted[held], seconds[held]))
+        predicted = _nonnegative_fit(regressors["per family + mc boundaries"], seconds, fit,
+                                     power=1.0)
+        draws["per family + mc boundaries, relative"].append(
+            spearman(predicted[held], seconds[held]))
         model = CostModel.fit(costs, plain, list(genomes[fit]), list(seconds[fit]))
         draws["this code's CostModel"].append(spearman(model.seconds(genomes[held]), seconds[held]))
     for label, values in draws.items():

@@ -44,7 +44,8 @@ def gpu_report(out: Path, scenes=None, width: int = 1920, height: int = 1080,
     rows = []
     for name in scenes or GPU_SCENES:
         scene = get_scene(name, width=width, height=height)
-        gt = render(scene.fn, width, height, samples=ground_truth_samples, sigma=0.5, seed=1_000_003)
+        gt = render(scene.fn, width, height, samples=ground_truth_samples, sigma=0.5,
+                    seed=1_000_003)
         plain = lambda: render_planar(scene.fn, width, height)  # noqa: E731
         calls = [("no AA", plain)]
         for n in (8, 32):  # vectorised over the samples, as in the CPU report

@@ -33,7 +33,8 @@ def _without_docstrings(tree: ast.AST) -> ast.AST:
         body = getattr(node, "body", None)
         if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
                 and body and isinstance(body[0], ast.Expr)
-                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str)):
+                and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
             node.body = body[1:] or [ast.Pass()]
     return tree
 
@@ -88,7 +89,8 @@ def machine() -> dict[str, str]:
 
     env = environment()
     return {
-        "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cpus".strip(),
+        "machine": (f"{platform.machine()} {platform.processor() or ''} "
+                    f"{os.cpu_count()} cpus").strip(),
         "device": env["device"], "jax_version": jax.__version__, "xla_flags": env["xla_flags"],
         "python": platform.python_version(),
     }

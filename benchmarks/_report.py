@@ -25,7 +25,8 @@ def plot_scene(record: dict[str, Any], path: Path) -> Path:
     fig = Figure(figsize=(4.6, 3.4))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    series = [("ours", record["ours"], "C0", "o-"), ("Dorn et al. 2015", record["dorn"], "C1", "s-"),
+    series = [("ours", record["ours"], "C0", "o-"),
+              ("Dorn et al. 2015", record["dorn"], "C1", "s-"),
               ("MSAA", record["msaa"], "C2", "^-")]
     for label, variants, colour, style in series:
         pts = sorted((v["relative_time"], v["error"]) for v in variants)
@@ -67,7 +68,8 @@ def scene_row(r: dict[str, Any]) -> str:
     spear = f"{cm['spearman']:.2f}" if cm else "-"
     return (
         f"| {r['scene']} | {r['nodes']} | {r['no_aa']['error']:.3f} | "
-        f"{_fmt_t(o['relative_time'])} {o['error']:.3f} | {_fmt_t(d['relative_time'])} {d['error']:.3f} | "
+        f"{_fmt_t(o['relative_time'])} {o['error']:.3f} | "
+        f"{_fmt_t(d['relative_time'])} {d['error']:.3f} | "
         f"{m['label']} {_fmt_t(m['relative_time'])} {m['error']:.3f} | "
         f"{c['ours_over_msaa_error']:.2f} ({c['best_ours_over_msaa_error']:.2f}) | "
         f"{_flag(c['msaa_time_over_ours'], c['msaa_time_extrapolated'])} | "
@@ -154,11 +156,13 @@ def _phases(r: dict[str, Any]) -> str:
         return ""
     stride = r["search"].get("block_stride", 1)
     where = f" on one block of rows in {stride}" if stride > 1 else ""
-    bred = f", timing {p['calibration']:.0f} s of its individuals for the cost model" if "calibration" in p else ""
+    bred = (f", timing {p['calibration']:.0f} s of its individuals for the cost model"
+            if "calibration" in p else "")
     timer = r["search"].get("timer_s")
     spent = (f"; of all its real timings' {timer['warmup'] + timer['runs']:.0f} s, "
              f"{timer['warmup']:.0f} s were warm-up calls (compilation)") if timer else ""
-    return (f"; genetic search {p['genetic']:.0f} s{bred}, cost-model validation {p['validation']:.0f} s, "
+    return (f"; genetic search {p['genetic']:.0f} s{bred}, "
+            f"cost-model validation {p['validation']:.0f} s, "
             f"frontier timing {p['retime']:.0f} s, {p['timed']} programs timed{where}{spent}")
 
 
@@ -174,10 +178,12 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
     timed = [r for r in records if not r["search"].get("resumed")]
     quick = sum(_search_seconds(r, False) <= 600 for r in timed)
     checked = sum(_search_seconds(r) <= 600 for r in timed)
-    validated = [r["search"]["cost_model"]["spearman"] for r in records if r["search"].get("cost_model")]
+    validated = [r["search"]["cost_model"]["spearman"] for r in records
+                 if r["search"].get("cost_model")]
     ranked = sum(x >= 0.9 for x in validated)
     return [
-        f"| **summary ({n} scenes)** | | | | | | geo-mean {_geomean(ratios):.2f} ({_geomean(best):.2f}) "
+        f"| **summary ({n} scenes)** | | | | | | "
+        f"geo-mean {_geomean(ratios):.2f} ({_geomean(best):.2f}) "
         f"| geo-mean {_geomean(times):.1f}x | {dom}/{n} | | |",
         "",
         "Targets (reported, not asserted): our error at most half of MSAA's at equal time on every "
@@ -244,11 +250,14 @@ def _improvement_lines(records: list[dict[str, Any]]) -> list[str]:
     for r in records:
         for a in r.get("variance_adjustment", []):
             lines.append(
-                f"| {r['scene']} | {a['label']} | {a['training_before']:.4f} -> {a['training_after']:.4f} "
-                f"| {a['image_before']:.4f} -> {a['image_after']:.4f} | {a['groups']} | {a['steps']} |")
+                f"| {r['scene']} | {a['label']} | "
+                f"{a['training_before']:.4f} -> {a['training_after']:.4f} "
+                f"| {a['image_before']:.4f} -> {a['image_after']:.4f} | {a['groups']} | "
+                f"{a['steps']} |")
     denoised = [d for r in records for d in r.get("denoised", [])]
     better = sum(d["error"] < d["before"] for d in denoised)
-    lines += ["", f"Denoising lowered the image error of {better} of {len(denoised)} variants; one no "
+    lines += ["", f"Denoising lowered the image error of {better} of {len(denoised)} variants; "
+              "one no "
               "more accurate than its input is dominated by it (it costs the input's render and "
               "more) and, in records that say 'not timed', was not timed.", "",
               "| scene | variant | h | time | image L2 before -> after |", "|---|---|---|---|---|"]
@@ -268,8 +277,8 @@ def _one_run(records: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     others = [r["scene"] for r in records if not same_run(r.get("made"), meta)]
     if not others:
         return (f"All {len(records)} records are of one run: made by the same code (fingerprint "
-                f"`{meta['code']}`, commits {', '.join(commits)}) on this machine with this JAX and "
-                "these XLA flags.")
+                f"`{meta['code']}`, commits {', '.join(commits)}) on this machine with this JAX "
+                "and these XLA flags.")
     first = records[0].get("made")
     if first and all(same_run(r.get("made"), first) for r in records):
         return (f"All {len(records)} records are of one run, made by code `{first['code']}` "
@@ -291,7 +300,8 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "# smoothjax benchmark: error against run time",
         "",
         f"Command: `{meta['command']}`  ",
-        f"Date: {meta['date']}; commit {meta.get('commit', 'unknown')}; budget `{meta['budget']}`; frame {meta['width']} x {meta['height']}; "
+        f"Date: {meta['date']}; commit {meta.get('commit', 'unknown')}; "
+        f"budget `{meta['budget']}`; frame {meta['width']} x {meta['height']}; "
         f"run time {meta['seconds'] / 60:.1f} min{_reused(meta)}.  ",
         f"Machine: {meta['machine']}; device {meta['device']}; JAX {meta['jax_version']}; "
         f"XLA flags `{meta['xla_flags'] or '(none)'}`; Python {meta['python']}.  ",
@@ -299,13 +309,21 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "",
         "Times are medians of 5 whole-frame renders relative to the no-AA render timed alternately "
         "in the same process (D13); errors are full-image L2 (RMSE of the clipped 8-bit values) "
-        "against a 1000-sample ground truth. MSAA is the whole shader at n Gaussian-jittered positions per pixel (sigma 0.5 px), vectorised over the samples (the transform's uniform Monte Carlo policy, the same code path as ours). Shown variants as the paper picks them: ours, the "
+        "against a 1000-sample ground truth. MSAA is the whole shader at n Gaussian-jittered "
+        "positions per pixel (sigma 0.5 px), vectorised over the samples (the transform's uniform "
+        "Monte Carlo policy, the same code path as ours). Shown variants as the paper picks them: "
+        "ours, the "
         f"fastest point within {meta['time_budget']:g}x no AA whose error is within "
-        f"{_choice_tolerances(records)} of the lowest there; MSAA, the count closest in time to ours; "
+        f"{_choice_tolerances(records)} of the lowest there; MSAA, the count closest in time to "
+        "ours; "
         "Dorn et al., its lowest error. 'ours / MSAA' is our error over MSAA's interpolated at our "
         "time (in brackets: the best such ratio over our frontier); 'MSAA time / ours' is the "
         "time MSAA needs for our error over our time ('>' where it is extrapolated past 32 "
-        "samples with error ~ 1/sqrt(time)). Search time: preparation (nodes, correlations, evaluator, the cost model's calibration timings), the genetic search and the real timing of its frontier, and in brackets with the timing of the random programs that validate the cost model too ('resumed': the search went on from an earlier process's checkpoint, so its time was not measured end to end).",
+        "samples with error ~ 1/sqrt(time)). Search time: preparation (nodes, correlations, "
+        "evaluator, the cost model's calibration timings), the genetic search and the real timing "
+        "of its frontier, and in brackets with the timing of the random programs that validate the "
+        "cost model too ('resumed': the search went on from an earlier process's checkpoint, so "
+        "its time was not measured end to end).",
         "",
         "| scene | nodes | no AA L2 | ours (time, L2) | Dorn (time, L2) | MSAA (n, time, L2) | "
         "ours / MSAA error | MSAA time / ours | dominates Dorn | search | cost-model Spearman |",
@@ -319,7 +337,8 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
               "variants of this run (paper times are relative to its own no AA).", ""]
     lines += _paper_table(records)
     lines += ["", "## Families on our frontiers (the paper's Table 2)", ""] + _shares(records)
-    lines += ["", "## Dorn-only points our frontier does not dominate", ""] + _undominated_lines(records)
+    lines += (["", "## Dorn-only points our frontier does not dominate", ""]
+              + _undominated_lines(records))
     lines += ["", "## Variance adjustment (D10) and denoised variants (D11)", ""]
     lines += _improvement_lines(records)
     lines += ["", "## Per scene", ""]
@@ -327,9 +346,11 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         lines += [f"### {r['scene']}", "",
                   f"![{r['scene']} time against error](plots/{r['scene']}.png) "
                   f"![{r['scene']} images](images/{r['scene']}.png)", "",
-                  f"Shown variant: `{r['chosen']['ours']['label']}` ({r['chosen']['ours']['note']}). "
+                  f"Shown variant: `{r['chosen']['ours']['label']}` "
+                  f"({r['chosen']['ours']['note']}). "
                   f"Frontier sizes: ours {len(r['ours'])}, Dorn {len(r['dorn'])}; "
-                  f"{r['search']['individuals']} individuals evaluated in {r['search']['ours_s']:.0f} s "
+                  f"{r['search']['individuals']} individuals evaluated in "
+                  f"{r['search']['ours_s']:.0f} s "
                   f"(preparation {r['search']['prepare_s']:.0f} s{_phases(r)}); "
                   f"scene total {r['seconds']:.0f} s.{_made(r)}", ""]
     text = "\n".join(lines) + "\n"

@@ -15,7 +15,12 @@ import jax.numpy as jnp
 import numpy as np
 
 import smoothjax
-from smoothjax.quality import adjust_variance, adjustable_nodes, contains_monte_carlo, denoised_variants
+from smoothjax.quality import (
+    adjust_variance,
+    adjustable_nodes,
+    contains_monte_carlo,
+    denoised_variants,
+)
 from smoothjax.render import (
     SIGMA_PX,
     default_block_rows,
@@ -369,7 +374,8 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
     # initial guess of ours): rendered with ours' frontier, a Dorn-only point that only noise
     # kept off ours' training frontier is not lost to the comparison.
     ours = _frontier_variants(bench, searches["ours"][0], "ours", gt,
-                              _uniform_points(setup, searches["ours"][0], ("none", "delta", "dorn")))
+                              _uniform_points(setup, searches["ours"][0],
+                                              ("none", "delta", "dorn")))
     dorn = _frontier_variants(bench, searches["dorn"][0], "dorn", gt,
                               _uniform_points(setup, searches["dorn"][0], ("none", "dorn")))
     stats: dict[str, Any] = {}
@@ -405,7 +411,8 @@ def run_scene(name: str, width: int, height: int, budget: Budget, out: Path, *,
             "best_ours_over_msaa_error": best_ratio,
             "msaa_time_for_our_error": t_for, "msaa_time_extrapolated": t_extrap,
             "msaa_time_over_ours": t_for / chosen.relative_time,
-            "dominates_dorn": dominates([v.point for v in ours_front], [v.point for v in dorn_front]),
+            "dominates_dorn": dominates([v.point for v in ours_front],
+                                        [v.point for v in dorn_front]),
         },
         "search": {
             # the emitters' choice is part of the preparation
@@ -451,7 +458,8 @@ def load_record(path: Path, budget: Budget, width: int, height: int) -> dict | N
         return None
     with open(path) as f:
         record = json.load(f)
-    if record.get("budget") != budget.name or (record.get("width"), record.get("height")) != (width, height):
+    if (record.get("budget") != budget.name
+            or (record.get("width"), record.get("height")) != (width, height)):
         return None
     return record
 

@@ -37,13 +37,15 @@ def _summary(records: list[dict]) -> dict[str, float]:
     def geo(key: str) -> float:
         return math.exp(sum(math.log(r["comparison"][key]) for r in records) / len(records))
 
-    spearman = [r["search"]["cost_model"]["spearman"] for r in records if r["search"].get("cost_model")]
+    spearman = [r["search"]["cost_model"]["spearman"] for r in records
+                if r["search"].get("cost_model")]
 
     return {
         "ours/MSAA": geo("ours_over_msaa_error"),
         "best ours/MSAA": geo("best_ours_over_msaa_error"),
         "MSAA time/ours": geo("msaa_time_over_ours"),
-        "half of MSAA's error": sum(r["comparison"]["ours_over_msaa_error"] <= 0.5 for r in records),
+        "half of MSAA's error": sum(r["comparison"]["ours_over_msaa_error"] <= 0.5
+                                    for r in records),
         "Spearman (mean)": sum(spearman) / len(spearman) if spearman else float("nan"),
         "Spearman >= 0.9": sum(x >= 0.9 for x in spearman),
         "search s (total)": sum(_search_seconds(r) for r in records),
@@ -107,8 +109,9 @@ def main(argv: list[str]) -> int:
     print("| | " + " | ".join(rows[0]) + " |")
     print("|---" * (len(rows[0]) + 1) + "|")
     for folder, row in zip(folders, rows):
-        print(f"| {folder} | " + " | ".join(f"{v:.2f}" if isinstance(v, float) and v < 100 else f"{v:.0f}"
-                                             for v in row.values()) + " |")
+        print(f"| {folder} | "
+              + " | ".join(f"{v:.2f}" if isinstance(v, float) and v < 100 else f"{v:.0f}"
+                           for v in row.values()) + " |")
     print()
     print("| scene | no AA ms | ours/MSAA | best ours/MSAA | Spearman | frontier points "
           "| new/old error at equal time |")

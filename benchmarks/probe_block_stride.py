@@ -39,7 +39,8 @@ def main(argv=None):
         whole = time_render(frame(fn, 1), label=label, baseline=frame(scene.fn, 1))
         strided = time_render(frame(fn, stride), label=label, baseline=frame(scene.fn, stride))
         print(f"{label:10s} whole {whole.median_ms:8.1f} ms  strided x{stride} "
-              f"{strided.median_ms * stride:8.1f} ms ({strided.median_ms * stride / whole.median_ms:5.3f})  "
+              f"{strided.median_ms * stride:8.1f} ms "
+              f"({strided.median_ms * stride / whole.median_ms:5.3f})  "
               f"relative to no AA: whole {whole.ratio:6.2f}  strided {strided.ratio:6.2f} "
               f"({strided.ratio / whole.ratio:5.3f})", flush=True)
 

@@ -50,8 +50,10 @@ def main(argv=None):
             jax.block_until_ready(compiled(*dynamic))
         t4 = time.perf_counter()
         optimised = compiled.as_text()
-        print(f"{label:10s} lower {t1 - t0:5.2f} compile {t2 - t1:6.2f} run {(t4 - t3) / 3 * 1e3:7.1f} ms  "
-              f"HLO lines {lowered.as_text(dialect='hlo').count(chr(10))} -> {optimised.count(chr(10))}, "
+        print(f"{label:10s} lower {t1 - t0:5.2f} compile {t2 - t1:6.2f} "
+              f"run {(t4 - t3) / 3 * 1e3:7.1f} ms  "
+              f"HLO lines {lowered.as_text(dialect='hlo').count(chr(10))} -> "
+              f"{optimised.count(chr(10))}, "
               f"fusions {optimised.count(' fusion(')}", flush=True)
 
 

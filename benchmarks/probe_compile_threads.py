@@ -18,7 +18,8 @@ from .run import _wants_multi_output_fusion
 def main(argv=None):
     parser = _probe.parser(__spec__.name, __doc__)
     _probe.add_scene(parser)
-    parser.add_argument("stride", type=int, metavar="STRIDE", help="run every STRIDE-th block of rows")
+    parser.add_argument("stride", type=int, metavar="STRIDE",
+                        help="run every STRIDE-th block of rows")
     parser.add_argument("count", type=int, metavar="COUNT", help="programs per batch")
     args = parser.parse_args(argv)
     name, stride, count = args.scene, args.stride, args.count
@@ -38,12 +39,14 @@ def main(argv=None):
 
     scene = get_scene(name, width=480, height=320)
     probe = jnp.zeros(64)
-    nodes = smoothjax.nodes(scene.fn, probe, probe, probe, sigma=(SIGMA_PX, SIGMA_PX), argnums=(0, 1))
+    nodes = smoothjax.nodes(scene.fn, probe, probe, probe, sigma=(SIGMA_PX, SIGMA_PX),
+                            argnums=(0, 1))
     ops = Operators(nodes, GeneticConfig())
 
     def programs(seed):
         return [smoothjax.smooth(scene.fn, (SIGMA_PX, SIGMA_PX), argnums=(0, 1),
-                                 policy=smoothjax.Policy.from_genome(nodes, g), key=jax.random.PRNGKey(0))
+                                 policy=smoothjax.Policy.from_genome(nodes, g),
+                                 key=jax.random.PRNGKey(0))
                 for g in mixed_genomes(ops, count, np.random.default_rng(seed))]
 
     def first_calls(fn):
@@ -59,7 +62,8 @@ def main(argv=None):
         with ThreadPoolExecutor(threads) as pool:
             spent = list(pool.map(first_calls, batch))
         print(f"{count} programs, {threads} thread(s): {time.perf_counter() - t0:6.1f} s  "
-              f"(first / second call: {', '.join(f'{a:.1f} / {b:.2f}' for a, b in spent)})", flush=True)
+              f"(first / second call: {', '.join(f'{a:.1f} / {b:.2f}' for a, b in spent)})",
+              flush=True)
 
 
 if __name__ == "__main__":

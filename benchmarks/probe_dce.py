@@ -39,12 +39,14 @@ def main(argv=None):
     rows = []
     for _ in range(args.count):
         share_none = rng.uniform(0, 0.6)
-        weights = np.array([.3, .15, .1, .15, .3, 0]) * (1 - share_none) + np.array([0, 0, 0, 0, 0, share_none])
+        weights = (np.array([.3, .15, .1, .15, .3, 0]) * (1 - share_none)
+                   + np.array([0, 0, 0, 0, 0, share_none]))
         families = rng.choice([0, 1, 2, 3, 5, 6], len(nodes), p=weights)
         genome = np.stack([families, np.zeros(len(nodes), int), rng.integers(0, 3, len(nodes))],
                           1).astype(np.int32)
         fn = smoothjax.smooth(scene.fn, (0.5, 0.5), argnums=(0, 1),
-                              policy=smoothjax.Policy.from_genome(nodes, genome), key=jax.random.PRNGKey(0))
+                              policy=smoothjax.Policy.from_genome(nodes, genome),
+                              key=jax.random.PRNGKey(0))
         closed = jax.make_jaxpr(fn)(*points)
         traced = priced(closed.jaxpr)
         live = priced(pe.dce_jaxpr(closed.jaxpr, [True] * len(closed.jaxpr.outvars))[0])

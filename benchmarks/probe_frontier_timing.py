@@ -7,14 +7,14 @@ finished `probe_search_time` run's caches, or a benchmark run's (OUT its `--out`
 
 STRIDE is the block stride that run printed (a benchmark record's `search.block_stride`).
 The search resumes from its checkpoint (finished: no evaluation) and its validation takes its
-times from the timing cache, so the replay times nothing. Then for each MARGIN it runs the frontier timing (`time_frontier`) with a stand-in
-timer: a program's real time where the run measured it, else the cost model refitted on every
-real time of the run (so the counts are estimates where the stand-in answers). It prints the
-programs each margin times (and how many of them the stand-in timed), its rounds and its
-frontier. `--timings-from DIR` reads a cache made by other code: DIR is that code's
-`smoothjax` folder (a git worktree of the commit that ran, say). `--detail` prints every program
-timed: its round, predicted and real time relative to no AA (`*`: the stand-in's), its training
-error and how many of its nodes each family has.
+times from the timing cache, so the replay times nothing. Then for each MARGIN it runs the frontier
+timing (`time_frontier`) with a stand-in timer: a program's real time where the run measured it,
+else the cost model refitted on every real time of the run (so the counts are estimates where the
+stand-in answers). It prints the programs each margin times (and how many of them the stand-in
+timed), its rounds and its frontier. `--timings-from DIR` reads a cache made by other code: DIR is
+that code's `smoothjax` folder (a git worktree of the commit that ran, say). `--detail` prints every
+program timed: its round, predicted and real time relative to no AA (`*`: the stand-in's), its
+training error and how many of its nodes each family has.
 """
 from pathlib import Path
 
@@ -81,7 +81,8 @@ def main(argv=None):
 
         def time_many(batch):
             asked.extend(batch)
-            return [real.get(genome_key(g), float(stand_in.seconds(np.stack([g]))[0])) for g in batch]
+            return [real.get(genome_key(g), float(stand_in.seconds(np.stack([g]))[0]))
+                    for g in batch]
 
         timing = time_frontier(model, genomes, errors, time_many, timed=validation, step=0.03,
                                margin=margin, neighbours=k)
@@ -89,10 +90,12 @@ def main(argv=None):
         guessed = sum(genome_key(g) not in real for g in asked)
         if args.detail:
             _print_detail(timing, genomes, errors, real, model.plain_seconds)
-        print(f"margin {margin:g}, {k} neighbours: {len(asked)} programs ({guessed} timed by the stand-in) in "
-              f"{len(timing.rounds)} rounds {timing.rounds}; frontier {len(front)} points (relative "
-              f"time, error): " + ", ".join(f"({timing.seconds[i] / model.plain_seconds:.2f}, "
-                                           f"{errors[i]:.4f})" for i in front), flush=True)
+        print(f"margin {margin:g}, {k} neighbours: {len(asked)} programs "
+              f"({guessed} timed by the stand-in) in "
+              f"{len(timing.rounds)} rounds {timing.rounds}; frontier {len(front)} points "
+              "(relative time, error): "
+              + ", ".join(f"({timing.seconds[i] / model.plain_seconds:.2f}, {errors[i]:.4f})"
+                          for i in front), flush=True)
 
 
 def _checkpoint(out: Path, scene: str) -> Path:
@@ -111,10 +114,13 @@ def _print_detail(timing, genomes, errors, real, plain) -> None:
         for i, p in zip(todo, predicted):
             g = genomes[i]
             families = Counter(FAMILIES[f] for f in g[:, 0])
-            counts = sorted({SAMPLE_COUNTS[c] for f, c in zip(g[:, 0], g[:, 2]) if FAMILIES[f] == "mc"})
+            counts = sorted({SAMPLE_COUNTS[c] for f, c in zip(g[:, 0], g[:, 2])
+                             if FAMILIES[f] == "mc"})
             mark = "" if genome_key(g) in real else "*"
-            print(f"  round {r}: predicted {p / plain:6.2f} real {timing.seconds[i] / plain:6.2f}{mark:1s} "
-                  f"error {errors[i]:.4f}  " + " ".join(f"{f}:{n}" for f, n in families.most_common())
+            print(f"  round {r}: predicted {p / plain:6.2f} "
+                  f"real {timing.seconds[i] / plain:6.2f}{mark:1s} "
+                  f"error {errors[i]:.4f}  "
+                  + " ".join(f"{f}:{n}" for f, n in families.most_common())
                   + (f" (mc n {counts})" if counts else ""))
 
 

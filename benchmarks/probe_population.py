@@ -60,7 +60,8 @@ def main(argv=None):
     if args.out:
         np.save(args.out, errors)
     print(json.dumps({"scene": args.scene, "nodes": len(nodes), "individuals": len(population),
-                      "first_call_s": round(first, 2), "median_s": round(statistics.median(runs), 3),
+                      "first_call_s": round(first, 2),
+                      "median_s": round(statistics.median(runs), 3),
                       "runs_s": [round(r, 3) for r in runs],
                       "deterministic": bool(np.array_equal(errors, again))}))
 

@@ -69,7 +69,8 @@ def main(argv=None):
         from smoothjax.search._genetic import Operators, initial_population
 
         t0 = time.perf_counter()
-        population = initial_population(Operators(setup.nodes, budget.search), np.random.default_rng(0), set())
+        population = initial_population(Operators(setup.nodes, budget.search),
+                                        np.random.default_rng(0), set())
         setup.errors(population)
         first = time.perf_counter() - t0
         print(f"first population ({len(population)}) evaluated in {first:.0f} s; prepare + that "

@@ -21,7 +21,8 @@ def main(argv=None):
     _probe.add_scene(parser)
     parser.add_argument("--repeats", type=int, default=4)
     args = parser.parse_args(argv)
-    os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")  # as the benchmark
+    # as the benchmark
+    os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -67,7 +68,8 @@ def main(argv=None):
                     times.append(once(calls[i]))
                     if relative:
                         base.append(once(plain))
-                found[way][i].append(statistics.median(times) / (statistics.median(base) if relative else 1.0))
+                found[way][i].append(statistics.median(times)
+                                     / (statistics.median(base) if relative else 1.0))
     print(f"{args.scene}: {len(genomes)} programs, {args.repeats} repeats each")
     for way, values in found.items():
         v = np.asarray(values)

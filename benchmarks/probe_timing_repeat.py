@@ -22,7 +22,8 @@ def main(argv=None):
     _probe.add_scene(parser)
     for k in (1, 2):
         parser.add_argument(f"out{k}", type=Path, metavar=f"OUT{k}", help=f"run {k}'s out folder")
-        parser.add_argument(f"commit{k}", metavar=f"COMMIT{k}", help=f"the commit that made run {k}'s timings")
+        parser.add_argument(f"commit{k}", metavar=f"COMMIT{k}",
+                            help=f"the commit that made run {k}'s timings")
     parser.add_argument("--budget", default="paper", choices=sorted(BUDGETS))
     args = parser.parse_args(argv)
     if _wants_multi_output_fusion("auto"):  # the cache key holds the XLA flags of the runs
@@ -37,7 +38,8 @@ def main(argv=None):
 
     ratios = []
     for out, commit in ((args.out1, args.commit1), (args.out2, args.commit2)):
-        _, _, _, plain, rows = _measured(args.scene, 480, 320, out, BUDGETS[args.budget], commit_source(commit))
+        _, _, _, plain, rows = _measured(args.scene, 480, 320, out, BUDGETS[args.budget],
+                                         commit_source(commit))
         ratios.append({g.tobytes(): s / plain for group, g, s in rows if group == "calibration"})
     common = [k for k in ratios[0] if k in ratios[1]]
     a, b = (np.array([r[k] for k in common]) for r in ratios)
@@ -46,7 +48,8 @@ def main(argv=None):
     print("  run 1 (x no AA):", " ".join(f"{v:.2f}" for v in a))
     print("  run 2 (x no AA):", " ".join(f"{v:.2f}" for v in b))
     print(f"  Spearman between the runs {spearman(a, b):.3f}; over the {int(low.sum())} below 2x "
-          f"{spearman(a[low], b[low]):.3f}; largest change of a ratio {np.max(np.abs(b / a - 1)):.0%}")
+          f"{spearman(a[low], b[low]):.3f}; "
+          f"largest change of a ratio {np.max(np.abs(b / a - 1)):.0%}")
 
 
 if __name__ == "__main__":

@@ -51,16 +51,19 @@ def main(argv=None):
     rows = _measured(args.scene, 480, 320, args.out, budget, source)[-1]
     genomes = [g for group, g, _ in rows if group == "validation"]
     if len(genomes) != model["count"]:
-        raise SystemExit(f"found {len(genomes)} of the validation's {model['count']} programs in OUT's cache")
+        raise SystemExit(f"found {len(genomes)} of the validation's {model['count']} programs "
+                         "in OUT's cache")
     with tempfile.TemporaryDirectory() as scratch:
         bench = _scene.SceneBench(args.scene, 480, 320, budget, Path(scratch), print)
         if used_loop_emitters(record["search"]):  # compiled as the search compiled them
             bench.search_options = dict(smoothjax.LOOP_EMITTERS)
         ts = training_set(bench.scene, n_points=budget.training_points)
         train = (jnp.asarray(ts.x), jnp.asarray(ts.y), jnp.asarray(ts.t))
-        nodes = smoothjax.nodes(bench.fn, *train, sigma=(_scene.SIGMA_PX, _scene.SIGMA_PX), argnums=(0, 1))
+        nodes = smoothjax.nodes(bench.fn, *train, sigma=(_scene.SIGMA_PX, _scene.SIGMA_PX),
+                                argnums=(0, 1))
         gx, gy = pixel_grid(480, 320)
-        timer = StaticTimer(bench.fn, (_scene.SIGMA_PX, _scene.SIGMA_PX), (0, 1), (gx, gy, jnp.zeros_like(gx)),
+        timer = StaticTimer(bench.fn, (_scene.SIGMA_PX, _scene.SIGMA_PX), (0, 1),
+                            (gx, gy, jnp.zeros_like(gx)),
                             nodes, rho=rho, key=_scene.KEY, runs=budget.timing_runs,
                             frame=lambda fn: bench.search_frame(fn, block_stride=stride))
         again = np.asarray(timer.seconds_many(genomes)) / timer.plain_seconds()

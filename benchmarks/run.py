@@ -44,13 +44,15 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 def _host_devices(text: str) -> str:
     if text != "auto" and not (text.isdigit() and int(text) >= 1):
-        raise argparse.ArgumentTypeError(f"--host-devices must be 'auto' or a positive integer, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"--host-devices must be 'auto' or a positive integer, got {text!r}")
     return text
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.split("\n")[0])
-    p.add_argument("--scenes", nargs="*", help="scene names (default: 3 for quick, all 21 for paper)")
+    p.add_argument("--scenes", nargs="*",
+                   help="scene names (default: 3 for quick, all 21 for paper)")
     p.add_argument("--size", type=_parse_size, default=None,
                    help="frame size WxH (default 480x320, the paper's training domain)")
     p.add_argument("--budget", choices=sorted(BUDGETS), default="quick")
@@ -58,7 +60,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--time-budget", type=float, default=20.0,
                    help="the shown variant of ours: the fastest point near the lowest error "
                    "within this time relative to no AA (_scene.CHOICE_ERROR_TOLERANCE)")
-    p.add_argument("--fresh", action="store_true", help="recompute scenes already finished, searches included")
+    p.add_argument("--fresh", action="store_true",
+                   help="recompute scenes already finished, searches included")
     p.add_argument("--report-only", action="store_true",
                    help="run nothing: write the report of the records there are, whatever made "
                         "them (the report says which were made by other code)")
@@ -115,7 +118,8 @@ def _use_host_devices(choice: str) -> None:
 
     count = (os.cpu_count() or 1) if choice == "auto" else int(choice)
     flags = os.environ.get("XLA_FLAGS", "")
-    if count > 1 and "xla_force_host_platform_device_count" not in flags and not _backends_initialized():
+    if (count > 1 and "xla_force_host_platform_device_count" not in flags
+            and not _backends_initialized()):
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
 
 
@@ -156,11 +160,13 @@ def main(argv: list[str] | None = None) -> int:
                 log("no record at this budget and size: left out of the report")
                 continue
         elif record is not None and not same_run(record.get("made"), current):
-            log("its record was made by other code or elsewhere (benchmarks/_provenance.py): running it again")
+            log("its record was made by other code or elsewhere (benchmarks/_provenance.py): "
+                "running it again")
             record = None
         if record is None:
             _start_scene(out / "cache", f"{name}-{width}x{height}", current, fresh=args.fresh)
-            record = run_scene(name, width, height, budget, out, time_budget=args.time_budget, log=log)
+            record = run_scene(name, width, height, budget, out, time_budget=args.time_budget,
+                               log=log)
             record["made"] = provenance()
             write_json_atomic(path, record)
         else:
@@ -178,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{record['chosen']['ours']['relative_time']:.1f}x; ours/MSAA error "
             f"{c['ours_over_msaa_error']:.2f}; MSAA time/ours {c['msaa_time_over_ours']:.1f}x")
     meta = {
-        "command": "python -m benchmarks.run" + (" " + shlex.join(argv if argv is not None else sys.argv[1:])).rstrip(),
+        "command": "python -m benchmarks.run"
+                   + (" " + shlex.join(argv if argv is not None else sys.argv[1:])).rstrip(),
         **current, "date": now(),
         "budget": budget.name, "width": width, "height": height,
         "time_budget": args.time_budget, "seconds": time.perf_counter() - start,

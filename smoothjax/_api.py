@@ -38,7 +38,8 @@ def _normalise_argnums(argnums: int | Sequence[int], nargs: int) -> tuple[int, .
         if not isinstance(n, (int, np.integer)):
             raise TypeError(f"argnums must be integers, got {n!r}")
         if not -nargs <= n < nargs:
-            raise ValueError(f"argnums {n} is out of range for a function called with {nargs} arguments")
+            raise ValueError(
+                f"argnums {n} is out of range for a function called with {nargs} arguments")
         out.append(int(n) % nargs)
     if len(set(out)) != len(out):
         raise ValueError(f"argnums {argnums} repeats an argument")
@@ -48,11 +49,13 @@ def _normalise_argnums(argnums: int | Sequence[int], nargs: int) -> tuple[int, .
 def _sigma_trees(sigma: Any, smoothed_args: Sequence[Any], argnums: tuple[int, ...]) -> list:
     """One sigma pytree per smoothed argument, matching its structure."""
     if sigma is None:
-        raise TypeError("smooth needs `sigma` (a scalar, or a pytree matching the smoothed arguments)")
+        raise TypeError(
+            "smooth needs `sigma` (a scalar, or a pytree matching the smoothed arguments)")
     leaves = jax.tree_util.tree_leaves(sigma)
     if len(leaves) == 1 and jnp.ndim(leaves[0]) == 0 and not isinstance(sigma, (tuple, list, dict)):
         return [jax.tree_util.tree_map(lambda _: sigma, a) for a in smoothed_args]
-    trees = [sigma] if len(argnums) == 1 else list(sigma) if isinstance(sigma, (tuple, list)) else None
+    trees = ([sigma] if len(argnums) == 1
+             else list(sigma) if isinstance(sigma, (tuple, list)) else None)
     if trees is None or len(trees) != len(argnums):
         raise ValueError(
             f"sigma must be a scalar or have one entry per smoothed argument ({len(argnums)}), "
@@ -60,11 +63,12 @@ def _sigma_trees(sigma: Any, smoothed_args: Sequence[Any], argnums: tuple[int, .
         )
     out = []
     for arg, tree, num in zip(smoothed_args, trees, argnums):
-        if jax.tree_util.tree_structure(tree) == jax.tree_util.tree_structure(0.0) and not isinstance(
-            arg, (int, float)
-        ) and jax.tree_util.tree_structure(arg) != jax.tree_util.tree_structure(0.0):
+        if (jax.tree_util.tree_structure(tree) == jax.tree_util.tree_structure(0.0)
+                and not isinstance(arg, (int, float))
+                and jax.tree_util.tree_structure(arg) != jax.tree_util.tree_structure(0.0)):
             tree = jax.tree_util.tree_map(lambda _: tree, arg)
-        if jax.tree_util.tree_structure(tree, is_leaf=lambda x: x is None) != jax.tree_util.tree_structure(arg):
+        if (jax.tree_util.tree_structure(tree, is_leaf=lambda x: x is None)
+                != jax.tree_util.tree_structure(arg)):
             raise ValueError(
                 f"the sigma for argument {num} has structure "
                 f"{jax.tree_util.tree_structure(tree, is_leaf=lambda x: x is None)}, but the "
@@ -184,7 +188,8 @@ def _inputs(prep: _Prepared, leaves, track_lin: bool) -> list:
             )
             lin = (mean, tangents)
         invals.append(
-            Random(mean, jnp.square(std), dtype=mean.dtype, uid=zlib.crc32(f"input/{i}".encode()) & 0x7FFFFFFF, lin=lin)
+            Random(mean, jnp.square(std), dtype=mean.dtype,
+                   uid=zlib.crc32(f"input/{i}".encode()) & 0x7FFFFFFF, lin=lin)
         )
     return invals
 
@@ -291,7 +296,8 @@ def smooth_moments(
     if fun is None or not callable(fun):
         if fun is not None and sigma is None:
             sigma, fun = fun, None
-        return functools.partial(smooth_moments, sigma=sigma, argnums=argnums, policy=policy, key=key)
+        return functools.partial(smooth_moments, sigma=sigma, argnums=argnums, policy=policy,
+                                 key=key)
     resolved = _as_policy(policy)
 
     @functools.wraps(fun)

@@ -20,7 +20,8 @@ JAX_VERSION: str = jax.__version__
 Literal = jex_core.Literal
 DropVar = getattr(jex_core, "DropVar", None)
 
-# Canonical names for primitives that JAX has renamed. Rules are registered under the canonical name.
+# Canonical names for primitives that JAX has renamed. Rules are registered under the canonical
+# name.
 PRIMITIVE_ALIASES: dict[str, str] = {
     "pjit": "jit",
     "closed_call": "eval_jaxpr",
@@ -86,7 +87,8 @@ _SUBJAXPR_KEYS = ("jaxpr", "call_jaxpr", "fun_jaxpr")
 
 
 def call_subjaxpr(params: dict[str, Any]) -> Any:
-    """The body of a call-like primitive (jit, eval_jaxpr, remat2, custom_jvp_call, custom_vjp_call)."""
+    """The body of a call-like primitive (jit, eval_jaxpr, remat2, custom_jvp_call,
+    custom_vjp_call)."""
     for key in _SUBJAXPR_KEYS:
         if key in params:
             return params[key]

@@ -146,7 +146,8 @@ class NodeCosts:
         none = FAMILIES.index("none")
         read = self.variance_read(genome)
         if self.correlated is not None:
-            price = price + np.where(self._reads_rho(genome, read), self.correlated[index, genome[..., 1]], 0.0)
+            price = price + np.where(self._reads_rho(genome, read),
+                                     self.correlated[index, genome[..., 1]], 0.0)
         cheap = ~read & np.isin(self._applied(family), _AT_MEANS)
         return np.where(cheap, none, family), np.where(cheap, self.table[:, none, 0], price)
 
@@ -251,7 +252,8 @@ class NodeCosts:
             return np.zeros(genome.shape[:-2])
         tangents, values = self.linearised(genome)
         none = FAMILIES.index("none")
-        return (np.where(tangents, self.lin, 0.0) + np.where(values & ~tangents, self.table[:, none, 0], 0.0)).sum(axis=-1)
+        return (np.where(tangents, self.lin, 0.0)
+                + np.where(values & ~tangents, self.table[:, none, 0], 0.0)).sum(axis=-1)
 
     def linearised(self, genome: Any) -> tuple[np.ndarray, np.ndarray]:
         """Which nodes' tangents and which nodes' unsmoothed values are live in each genome's
@@ -407,12 +409,13 @@ def node_costs(
                                     rho=np.full(n, 0.5, np.float32))
         costs = _traced_costs(fun, example_args, kwargs, sigma, argnums, policy, price_of)
         rule = _per_node(costs, n, lambda i: i, sizes)
-        correlated[:, CORRELATION_INDEX[mode]] = np.maximum(rule - table[:, g, SAMPLE_COUNTS.index(8)], 0.0)
+        correlated[:, CORRELATION_INDEX[mode]] = np.maximum(
+            rule - table[:, g, SAMPLE_COUNTS.index(8)], 0.0)
         if mode == "affine":
             lin = _per_node(costs, n, lambda i: ("lin", i), sizes)
     size0 = max(int(np.prod(node_list[0].shape)), 1) if node_list else 1
-    return NodeCosts(table, float(np.median(base_values)) / size0, tuple(node_list), lin, correlated,
-                     looped if looped.any() else None)
+    return NodeCosts(table, float(np.median(base_values)) / size0, tuple(node_list), lin,
+                     correlated, looped if looped.any() else None)
 
 
 def _per_node(costs: dict, n: int, key: Callable[[int], Any], sizes: np.ndarray) -> np.ndarray:

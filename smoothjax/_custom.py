@@ -91,7 +91,8 @@ class custom_smooth:
             )
         args = [Moments(v.mean, v.var) if is_random(v) else v for v in invals]
         result = self.rule(*args)
-        outs = result if isinstance(result, (tuple, list)) and not isinstance(result, Moments) else [result]
+        outs = (result if isinstance(result, (tuple, list)) and not isinstance(result, Moments)
+                else [result])
         if len(outs) != len(node.avals):
             raise ValueError(
                 f"the smoothing rule of `{self.fun.__name__}` returned {len(outs)} outputs; the "
@@ -103,7 +104,8 @@ class custom_smooth:
                 converted.append(node.output(out.mean, out.var, k))
             else:
                 value = jnp.asarray(out)
-                converted.append(node.output(value, jnp.zeros_like(value, dtype=node.float_dtype), k))
+                converted.append(
+                    node.output(value, jnp.zeros_like(value, dtype=node.float_dtype), k))
         return converted
 
 

@@ -134,7 +134,8 @@ def _is_flat(eqn: Any, boolean: bool) -> bool:
     floor and sign)."""
     avals = [v.aval for v in eqn.invars]
     floats = [i for i, a in enumerate(avals) if jnp.issubdtype(a.dtype, jnp.inexact)]
-    if boolean or not floats or not all(jnp.issubdtype(a.dtype, jnp.inexact) for a in _out_avals(eqn)):
+    if (boolean or not floats
+            or not all(jnp.issubdtype(a.dtype, jnp.inexact) for a in _out_avals(eqn))):
         return True
 
     def tangents(primals, dots):
@@ -429,7 +430,8 @@ class Interpreter:
         if self.recorded is None or node.path in self.recorded:
             return
         aval = _out_avals(node.eqn)[0]
-        inputs = sorted(set().union(*(v.cache.get("producers", ()) for v in invals if is_random(v))))
+        inputs = sorted(set().union(*(v.cache.get("producers", ()) for v in invals
+                                      if is_random(v))))
         self.recorded[node.path] = NodeInfo(
             index=len(self.recorded),
             path=node.path,
@@ -448,7 +450,8 @@ class Interpreter:
             return
         if node_index is None:  # non-node: pass every input's producers through (x + y feeds
             # its consumers from the nodes of both operands)
-            producers = frozenset().union(*(v.cache.get("producers", ()) for v in invals if is_random(v)))
+            producers = frozenset().union(*(v.cache.get("producers", ()) for v in invals
+                                            if is_random(v)))
             if not producers:
                 return
         else:
@@ -504,7 +507,8 @@ COUNT_BRANCHES = {
 class Node:
     """One node being evaluated: its gene, and the services its family rules need."""
 
-    def __init__(self, interp: Interpreter, eqn: Any, path: tuple[str, ...], entry, families, invals):
+    def __init__(self, interp: Interpreter, eqn: Any, path: tuple[str, ...], entry, families,
+                 invals):
         self.interp = interp
         self.eqn = eqn
         self.entry = entry
@@ -730,8 +734,9 @@ def slot_map(fn: Callable[[Any], Any], count: Any, slots: int, like: Any) -> Any
     init = jax.tree.map(lambda a: jnp.zeros((slots,) + tuple(a.shape), a.dtype), like)
 
     def body(k, buffers):
-        return jax.tree.map(lambda b, v: lax.dynamic_update_index_in_dim(b, v.astype(b.dtype), k, 0),
-                            buffers, fn(k))
+        return jax.tree.map(
+            lambda b, v: lax.dynamic_update_index_in_dim(b, v.astype(b.dtype), k, 0),
+            buffers, fn(k))
 
     return lax.fori_loop(0, count, body, init)
 
@@ -771,7 +776,8 @@ def counted_moments(values: Any, count: Any) -> tuple[Any, Any]:
         return jnp.isfinite(values[k])
 
     def loop_sum(term):
-        return lax.fori_loop(1, count, lambda k, total: jax.tree.map(jnp.add, total, term(k)), term(0))
+        return lax.fori_loop(1, count, lambda k, total: jax.tree.map(jnp.add, total, term(k)),
+                             term(0))
 
     shift = jnp.where(finite(0), values[0], 0.0)
 
@@ -853,7 +859,8 @@ def fresh_samples(seed: Any, value: Random, slots: int, store: bool = True,
             value.cache[cache_key] = draws
         return draws
     z = normals(seed, value.uid, slots, value.shape, jnp.result_type(value.mean))
-    draws = _from_normals(value, z) if value.is_bool else per_slot(lambda zk: _from_normals(value, zk), z)
+    draws = (_from_normals(value, z) if value.is_bool
+             else per_slot(lambda zk: _from_normals(value, zk), z))
     if store:
         value.cache[cache_key] = draws
     return draws
@@ -864,7 +871,8 @@ def fresh_slot(seed: Any, value: Random, k: Any) -> Any:
     if "fresh_from" in value.cache:
         derived, j = value.cache["fresh_from"]
         return derived.slot(seed, k)[j]
-    return _from_normals(value, normals_at(seed, value.uid, k, value.shape, jnp.result_type(value.mean)))
+    return _from_normals(value, normals_at(seed, value.uid, k, value.shape,
+                                           jnp.result_type(value.mean)))
 
 
 def _from_normals(value: Random, z: Any) -> Any:

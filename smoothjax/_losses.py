@@ -65,4 +65,5 @@ def clipped_rmse(estimate: Any, target: Any) -> Any:
         return jnp.clip(jnp.where(jnp.isnan(v), 0.0, v), 0.0, 1.0)
 
     estimate, target = _planes(estimate, target)
-    return rmse(tuple(clip(e).reshape(-1) for e in estimate), tuple(clip(t).reshape(-1) for t in target))
+    return rmse(tuple(clip(e).reshape(-1) for e in estimate),
+                tuple(clip(t).reshape(-1) for t in target))

@@ -1,8 +1,8 @@
 """Per-node approximation policies: which family, correlation mode and sample count each node uses.
 
-A *gene* is three integers: (family, correlation mode, count). The count indexes `SAMPLE_COUNTS`
-for Monte Carlo nodes and `QUADRATURE_ORDER_FOR_COUNT` for Gauss-Hermite nodes. A *genome* is an
-integer array of shape `(num_nodes, 3)`, one gene per node in the order `smoothjax.nodes` lists them.
+A *gene* is three integers: (family, correlation mode, count). The count indexes `SAMPLE_COUNTS` for
+Monte Carlo nodes and `QUADRATURE_ORDER_FOR_COUNT` for Gauss-Hermite nodes. A *genome* is an integer
+array of shape `(num_nodes, 3)`, one gene per node in the order `smoothjax.nodes` lists them.
 
 A `Policy` is a pytree: its genome (and the per-node constant correlations) are leaves, so a policy
 can be passed to a jitted function and vmapped over. A policy whose genome is a concrete array is
@@ -64,7 +64,8 @@ def count_index(n: int) -> int:
 
 @dataclasses.dataclass(frozen=True)
 class Gene:
-    """The choice for one node. Fields are Python ints (static) or traced int32 scalars (dynamic)."""
+    """The choice for one node. Fields are Python ints (static) or traced int32 scalars
+    (dynamic)."""
 
     family: Any
     correlation: Any

@@ -30,7 +30,8 @@ def lowbias32(x: Any) -> Any:
 
 def seed_from_key(key: Any) -> Any:
     """A uint32 seed from a JAX PRNG key (typed or raw)."""
-    data = jax.random.key_data(key) if jnp.issubdtype(jnp.result_type(key), jax.dtypes.prng_key) else key
+    data = (jax.random.key_data(key)
+            if jnp.issubdtype(jnp.result_type(key), jax.dtypes.prng_key) else key)
     data = jnp.asarray(data).astype(jnp.uint32).reshape(-1)
     return lowbias32(data[0] ^ lowbias32(data[-1] + jnp.uint32(_GOLDEN)))
 

@@ -12,7 +12,8 @@ checkerboard_ripples gaussian`, with and without the option). Plain supersamplin
 
 That is jax 0.10.2. With jax 0.12.1 the option still speeds up the analytic programs (the same
 frame: 216 -> 26 ms, compile 11 -> 1 s) but slows plain supersampling (msaa8 19-25 -> 47-56 ms,
-msaa32 139 -> 203 ms), so the benchmark turns it on only with jax < 0.11 (its `--multi-output-fusion auto`).
+msaa32 139 -> 203 ms), so the benchmark turns it on only with jax < 0.11 (its
+`--multi-output-fusion auto`).
 
 XLA reads its flags once, when JAX creates its first backend, so the option has to be set
 before the first JAX computation of the process.

@@ -75,10 +75,10 @@ the range of a bounded f), plus 8 eps S. A_s, for the standard deviation, is the
 of the same sup (Minkowski: |sd(f + D) - sd(f)| <= sqrt(E[D^2])): rounding that moves a few
 points a lot (the outer Gauss-Hermite nodes of cos at sigma 1e8) moves the sd more than the mean;
 at a comparison of quadrature points that rounding can tie (0.5 + 1.7e8 is 1.7e8 in float32), A
-is the points' weight and A_s its square root. For ``delta`` the standard deviation |f'(mu)| sigma gets the slope's own allowance,
-sigma (max |f'| - min |f'| over mu +- d(mu), plus |f''(mu)| d(mu)): at a kink within the rounding
-radius (max(x, 0.3) at fl(0.3)) the slope is 0, 1/2 or 1 depending on the rounding. The
-tolerances (eps the dtype's epsilon):
+is the points' weight and A_s its square root. For ``delta`` the standard deviation |f'(mu)| sigma
+gets the slope's own allowance, sigma (max |f'| - min |f'| over mu +- d(mu), plus |f''(mu)| d(mu)):
+at a kink within the rounding radius (max(x, 0.3) at fl(0.3)) the slope is 0, 1/2 or 1 depending on
+the rounding. The tolerances (eps the dtype's epsilon):
 
     class        applies to                                     r_m      r_s      a
     exact        closed forms, kernel integrals, definitions     1e-7     1e-5     1e-12  (float64)
@@ -323,7 +323,8 @@ def _trig(a: float, phase_cos: bool):
         s, c = math.sin(theta), math.cos(theta)
         mean = (c if phase_cos else s) * damp
         if kind == "gaussian":
-            # (1 - e^-w)(1 -+ cos(2 theta) e^-w) / 2 with 1 -+ cos(2t) e^-w = 2 (s or c)^2 e^-w + 1 - e^-w
+            # (1 - e^-w)(1 -+ cos(2 theta) e^-w) / 2 with
+            # 1 -+ cos(2t) e^-w = 2 (s or c)^2 e^-w + 1 - e^-w
             other = s if phase_cos else c
             var = 0.5 * one_minus * (2.0 * (other * other) * math.exp(-w) + one_minus)
             return mean, var
@@ -525,7 +526,8 @@ def _unary_rules() -> list[Rule]:
           wide=_periodic_wide("rem", 1.5), specials=(1.5, 0.75, -1.5)),
         # Stiff programs.
         R("sin(1000x)", lambda x: jnp.sin(1000.0 * x), lambda x: np.sin(1000.0 * x),
-          exact=_trig(1000.0, False), specials=(math.pi / 2000,), quick=True, unit=1.0, gain=1000.0),
+          exact=_trig(1000.0, False), specials=(math.pi / 2000,), quick=True, unit=1.0,
+          gain=1000.0),
         R("tanh(1e4x)", lambda x: jnp.tanh(1e4 * x), lambda x: np.tanh(1e4 * x), gaussian="approx",
           features=((0.0, 1e-4),), specials=(1e-4, -3e-4), quick=True, unit=1.0, gain=1e4),
         R("exp(50x)", lambda x: jnp.exp(50.0 * x), lambda x: np.exp(50.0 * x),
@@ -797,7 +799,8 @@ def kernel_ref(rule, kind, mu, h, prec: Precision, fprime=0.0, trunc=False) -> R
     elif nodes is None:
         if rule.wide is None:
             return UNDEFINED
-        mean, var = rule.wide(kind, mu, h, h * h / (1.0 if kind == "gaussian" else (3.0 if kind == "box" else 6.0)))
+        mean, var = rule.wide(
+            kind, mu, h, h * h / (1.0 if kind == "gaussian" else (3.0 if kind == "box" else 6.0)))
         if kind != "gaussian":
             widen = 2.0 * (rule.period or 1.0) / h * (abs(mean) + math.sqrt(max(var, 0.0)) + 1.0)
         nodes = _nodes(rule, kind, mu, h, window, breaks=False)
@@ -1615,7 +1618,8 @@ def run(quick: bool = False, dtypes: Sequence[str] = ("float32", "float64"),
                             ad, bd = prec.round(a), prec.round(b)
                             sd_ = prec.round(s)
                             v = float(np.square(np.asarray(sd_, dtype)))
-                            ckey = (rule.name, effs, variant.n if variant.family in ("mc", "quadrature") else 0,
+                            ckey = (rule.name, effs,
+                                    variant.n if variant.family in ("mc", "quadrature") else 0,
                                     ad, bd, v, dname)
                             if ckey not in cache:
                                 # Overflow to inf is expected (and handled) in the references.
@@ -1650,7 +1654,8 @@ def _row(name: str, t: Tally, width: int) -> str:
 
 def format_report(report: Report, show: int = 0) -> str:
     width = max([len(k) for k in list(report.by_rule) + list(report.by_variant)] + [12]) + 2
-    head = f"{'':<{width}}" + "".join(f"{h:>8}" for h in _HEADER[:9]) + f"{_HEADER[9]:>10}{_HEADER[10]:>10}"
+    head = (f"{'':<{width}}" + "".join(f"{h:>8}" for h in _HEADER[:9])
+            + f"{_HEADER[9]:>10}{_HEADER[10]:>10}")
     lines = [
         f"smoothjax stability suite: {', '.join(report.dtypes)}; {len(report.by_variant)} family "
         f"variants x {len(report.by_rule)} rules; {report.seconds:.0f} s",
@@ -1706,7 +1711,8 @@ RULE_NAMES = tuple(_BY_NAME)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m smoothjax.stability", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m smoothjax.stability",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="a fast subset (rules, means, counts)")
     parser.add_argument("--dtype", choices=("float32", "float64", "both"), default="both")
     parser.add_argument("--rules", nargs="*", help="only these rules")
@@ -1716,7 +1722,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     dtypes = ("float32", "float64") if args.dtype == "both" else (args.dtype,)
     report = run(args.quick, dtypes, args.rules, args.families,
-                 progress=(lambda s: print(s, file=sys.stderr, flush=True)) if args.progress else None)
+                 progress=((lambda s: print(s, file=sys.stderr, flush=True))
+                           if args.progress else None))
     print(format_report(report, args.show))
     t = report.total
     bad = t.nonfinite + t.negvar + t.badgrad + len(report.errors) + report.exact_mismatches

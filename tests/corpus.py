@@ -61,7 +61,8 @@ PROGRAMS = {
     "affine": lambda x: 3.0 * x - 2.0,
     "trig": lambda x: jnp.sin(x) * jnp.cos(2.0 * x) + jnp.tan(x * 0.1),
     "hyperbolic": lambda x: jnp.sinh(x * 0.3) + jnp.cosh(x * 0.2) + jnp.tanh(x),
-    "powers": lambda x: x**2 + x**3 * 0.1 + jnp.abs(x) ** 0.5 + (x * x + 1.0) ** -1 + jnp.sqrt(x * x + 2.0),
+    "powers": lambda x: (x**2 + x**3 * 0.1 + jnp.abs(x) ** 0.5 + (x * x + 1.0) ** -1
+                         + jnp.sqrt(x * x + 2.0)),
     "steps": lambda x: jnp.floor(x) + jnp.ceil(x * 0.5) + jnp.round(x) + jnp.sign(x - 0.1),
     "remainders": lambda x: x % 1.5 + lax.rem(x, 2.0) + (x - jnp.floor(x)),
     "minmax": lambda x: jnp.maximum(x, 0.2) + jnp.minimum(x * x, 1.0) + jnp.clip(x, -1.0, 1.0),

@@ -29,7 +29,8 @@ def kernel_moments(
     or of the given half-width), in float64, variance about f(mu) to avoid cancellation."""
     if kernel == "gaussian":
         lo, hi = mu - 13.0 * sigma, mu + 13.0 * sigma
-        density = lambda x: np.exp(-0.5 * ((x - mu) / sigma) ** 2) / (sigma * np.sqrt(2 * np.pi))  # noqa: E731
+        density = lambda x: (  # noqa: E731
+            np.exp(-0.5 * ((x - mu) / sigma) ** 2) / (sigma * np.sqrt(2 * np.pi)))
     elif kernel == "box":
         r = np.sqrt(3.0) * sigma if half_width is None else half_width
         lo, hi = mu - r, mu + r

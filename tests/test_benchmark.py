@@ -95,7 +95,8 @@ def test_a_record_made_by_other_code_is_made_again(smoke, capsys):
     path.write_text(json.dumps(record))
     assert bench.main(args + ["--report-only"]) == 0
     assert ("All 1 records are of one run, made by code `0000000000000000`" in
-            (out / "report.md").read_text() and "**not this checkout's code**" in (out / "report.md").read_text())
+            (out / "report.md").read_text()
+            and "**not this checkout's code**" in (out / "report.md").read_text())
     assert json.loads(path.read_text())["made"]["code"] == "0" * 16
     capsys.readouterr()
     assert bench.main(args) == 0
@@ -110,7 +111,8 @@ def test_records_of_two_codes_are_not_one_run():
     made = provenance()
     records = [{"scene": "a", "made": made}, {"scene": "b", "made": {**made, "code": "0" * 16}}]
     assert _one_run(records, made).startswith("**Not one run**: the records of b ")
-    assert _one_run(records[:1], made).startswith("All 1 records are of one run: made by the same code")
+    assert _one_run(records[:1], made).startswith(
+        "All 1 records are of one run: made by the same code")
 
 
 @pytest.mark.parametrize("edit, same", [
@@ -124,7 +126,8 @@ def test_the_code_fingerprint_ignores_comments_and_docstrings(edit, same):
 
 def test_gpu_report_runs_at_a_tiny_size(smoke):
     out, _ = smoke
-    assert bench.main(["--gpu-report", "--scenes", "checkerboard", "--size", "32x24", "--out", str(out)]) == 0
+    assert bench.main(["--gpu-report", "--scenes", "checkerboard", "--size", "32x24",
+                       "--out", str(out)]) == 0
     rows = json.loads((out / "gpu" / "report.json").read_text())["rows"]
     assert [r["variant"] for r in rows[:3]] == ["no AA", "msaa8", "msaa32"]
     assert any(r["variant"].startswith("ours") for r in rows)
@@ -182,7 +185,8 @@ def test_a_uniform_genome_is_timed_as_its_preset():
     uniform = smoothjax.Policy.from_genome(nodes, genome, rho=np.full(len(nodes), 0.3, np.float32))
     assert program_key(uniform) == program_key(preset)
     images = [render(smoothjax.smooth(fn, (0.5, 0.5), argnums=(0, 1), policy=p,
-                                      key=jax.random.PRNGKey(0)), 24, 16) for p in (preset, uniform)]
+                                      key=jax.random.PRNGKey(0)), 24, 16)
+              for p in (preset, uniform)]
     np.testing.assert_array_equal(*images)
     mixed = genome.copy()
     mixed[0] = smoothjax.Policy.preset("gaussian").uniform_gene
@@ -205,7 +209,8 @@ def test_the_benchmark_renders_the_searchs_programs_without_compiling_them_again
     rho = np.zeros(len(nodes), np.float32)
     bench.timer = StaticTimer(bench.fn, (0.5, 0.5), (0, 1), (x, x, 0.0 * x), nodes, rho=rho,
                               frame=bench.frame)
-    genomes = [np.tile(np.asarray(smoothjax.Policy.preset(p).uniform_gene, np.int32), (len(nodes), 1))
+    genomes = [np.tile(np.asarray(smoothjax.Policy.preset(p).uniform_gene, np.int32),
+                       (len(nodes), 1))
                for p in ("gaussian", "box")]
     first = bench.timer.program(genomes[0])
     assert bench.smoothed(smoothjax.Policy.from_genome(nodes, genomes[0], rho=rho)) is first

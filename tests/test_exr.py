@@ -23,7 +23,8 @@ def image():
 
 
 def test_float32_round_trip_is_exact(tmp_path, image):
-    path = write_exr(tmp_path / "a.exr", image, header={"scene": "bricks", "samples": 1000, "t": 0.25})
+    path = write_exr(tmp_path / "a.exr", image,
+                     header={"scene": "bricks", "samples": 1000, "t": 0.25})
     back, header = read_exr(path, with_header=True)
     assert back.dtype == np.float32 and back.shape == image.shape
     np.testing.assert_array_equal(back, image)

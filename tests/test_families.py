@@ -56,7 +56,8 @@ def test_monte_carlo_error_is_sigma_over_root_n(n):
 
 
 def test_delta_is_exact_on_affine_parts_and_first_order_elsewhere():
-    mean, var = moments(lambda x, y: 2.0 * x - 3.0 * y + x * 0.5, (0.2, 0.1), "delta", 1.0, 2.0, argnums=(0, 1))
+    mean, var = moments(lambda x, y: 2.0 * x - 3.0 * y + x * 0.5, (0.2, 0.1), "delta", 1.0, 2.0,
+                        argnums=(0, 1))
     np.testing.assert_allclose([mean, var], [2.5 - 6.0, 2.5**2 * 0.04 + 9 * 0.01], rtol=1e-6)
     mean, var = moments(jnp.sin, 0.3, "delta", jnp.float32(0.7))
     np.testing.assert_allclose([mean, var], [np.sin(0.7), np.cos(0.7) ** 2 * 0.09], rtol=1e-6)
@@ -77,8 +78,10 @@ def test_quadrature_is_exact_for_polynomials_of_degree_2k_minus_1():
             else:
                 assert abs(float(var) - ref_var) > 1e-3 * ref_var
         # Two inputs: a tensor-product rule, exact for the product's moments (degree 4 <= 5).
-        mean, var = moments(lambda x, y: x * y, (0.3, 0.5), "quadrature3", 1.5, -0.5, argnums=(0, 1))
-        np.testing.assert_allclose([mean, var], [-0.75, 2.25 * 0.25 + 0.25 * 0.09 + 0.09 * 0.25], rtol=1e-12)
+        mean, var = moments(lambda x, y: x * y, (0.3, 0.5), "quadrature3", 1.5, -0.5,
+                            argnums=(0, 1))
+        np.testing.assert_allclose([mean, var], [-0.75, 2.25 * 0.25 + 0.25 * 0.09 + 0.09 * 0.25],
+                                   rtol=1e-12)
 
 
 def test_quadrature_overflow_is_inf_not_nan():

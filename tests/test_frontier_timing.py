@@ -28,7 +28,8 @@ class BiasedModel:
         return np.array([true_seconds(g) * self.factor[int(g[row, 0])] for g in genomes])
 
     def refit(self, genomes, seconds):
-        return BiasedModel(self.factor, (self.fit_genomes + list(genomes), self.fit_seconds + list(seconds)),
+        return BiasedModel(self.factor, (self.fit_genomes + list(genomes),
+                                         self.fit_seconds + list(seconds)),
                            self.group)
 
 
@@ -122,7 +123,8 @@ def test_neighbours_correct_a_group_the_model_underprices():
     counts = {}
     for k in (0, 1):
         log = []
-        timing = time_frontier(model, genomes, errors, timer(log), step=0.03, neighbours=k, rounds=50)
+        timing = time_frontier(model, genomes, errors, timer(log), step=0.03, neighbours=k,
+                               rounds=50)
         counts[k] = len(log)
         assert all(timing.measured[i] for i in timing.frontier(errors, 0.03))
         if k:

@@ -49,7 +49,8 @@ def test_l2_error_on_known_images():
 
 
 def test_clip_and_heatmap():
-    np.testing.assert_array_equal(clip01(np.array([-1.0, 0.25, 2.0, np.nan, np.inf])), [0, 0.25, 1, 0, 1])
+    np.testing.assert_array_equal(clip01(np.array([-1.0, 0.25, 2.0, np.nan, np.inf])),
+                                  [0, 0.25, 1, 0, 1])
     a = np.zeros((2, 2, 3), np.float32)
     b = a.copy()
     b[0, 1] = [0.3, 0.4, 0.0]
@@ -62,8 +63,10 @@ def test_clip_and_heatmap():
 def test_training_points_and_offsets():
     p = training_points()
     assert p.shape == (5000, 3) and p.dtype == np.float32
-    assert p[:, 0].min() >= 0 and p[:, 0].max() <= 480 and p[:, 1].max() <= 320 and p[:, 2].max() <= 1
-    assert p[:, 0].mean() == pytest.approx(240, rel=0.03) and p[:, 2].mean() == pytest.approx(0.5, rel=0.03)
+    assert (p[:, 0].min() >= 0 and p[:, 0].max() <= 480 and p[:, 1].max() <= 320
+            and p[:, 2].max() <= 1)
+    assert (p[:, 0].mean() == pytest.approx(240, rel=0.03)
+            and p[:, 2].mean() == pytest.approx(0.5, rel=0.03))
     np.testing.assert_array_equal(p, training_points())  # seeded
     assert not np.array_equal(p, training_points(seed=2))
     off = training_offsets()
@@ -88,12 +91,14 @@ def test_training_set_ground_truth_and_cache(tmp_path, monkeypatch):
     assert len(files) == 1 and "coords" in files[0].name
     # the second call reads the cache (the estimator must not run)
     monkeypatch.setattr(_metrics, "_points_gt", lambda *a, **k: pytest.fail("not cached"))
-    again = training_set(_coords, 48, 32, n_points=300, samples=64, cache_dir=tmp_path, name="coords")
+    again = training_set(_coords, 48, 32, n_points=300, samples=64, cache_dir=tmp_path,
+                         name="coords")
     np.testing.assert_array_equal(again.ground_truth, ts.ground_truth)
     # a damaged cache file is recomputed
     monkeypatch.undo()
     files[0].write_bytes(b"broken")
-    fixed = training_set(_coords, 48, 32, n_points=300, samples=64, cache_dir=tmp_path, name="coords")
+    fixed = training_set(_coords, 48, 32, n_points=300, samples=64, cache_dir=tmp_path,
+                         name="coords")
     np.testing.assert_allclose(fixed.ground_truth, ts.ground_truth, rtol=1e-6)
     # the files hold no pickles
     with np.load(files[0], allow_pickle=False) as z:

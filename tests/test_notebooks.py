@@ -2,8 +2,8 @@
 
 Each notebook reads SMOOTHJAX_NOTEBOOK_QUICK=1 in its first cell and then uses small sizes; its key
 facts are `assert` statements in its cells (a failing one fails the run), and its last cell prints
-"all checks passed". The kernel is this interpreter (`sys.executable`), through a kernel spec written
-for the test, so the test does not depend on which `python3` kernel a machine has installed.
+"all checks passed". The kernel is this interpreter (`sys.executable`), through a kernel spec
+written for the test, so the test does not depend on which `python3` kernel a machine has installed.
 """
 
 from __future__ import annotations
@@ -48,8 +48,8 @@ def notebook_env(tmp_path, monkeypatch):
     monkeypatch.setenv("SMOOTHJAX_NOTEBOOK_OUT", str(tmp_path / "out"))
     monkeypatch.setenv("SMOOTHJAX_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setenv("JAX_PLATFORMS", "cpu")
-    # Quick runs are dominated by XLA compilation: skip LLVM's optimisations (about a quarter less time;
-    # the printed timings then mean nothing, the checks are unaffected).
+    # Quick runs are dominated by XLA compilation: skip LLVM's optimisations (about a quarter less
+    # time; the printed timings then mean nothing, the checks are unaffected).
     flags = os.environ.get("XLA_FLAGS", "")
     monkeypatch.setenv("XLA_FLAGS", (flags + " --xla_backend_optimization_level=0").strip())
     return tmp_path
@@ -60,7 +60,8 @@ def test_notebook_is_committed_clean(name):
     nb = nbformat.read(NOTEBOOK_DIR / name, as_version=4)
     nbformat.validate(nb)
     code = _code_cells(nb)
-    assert not any(c.outputs or c.execution_count for c in code), "clear the outputs before committing"
+    assert not any(c.outputs or c.execution_count for c in code), (
+        "clear the outputs before committing")
     assert "SMOOTHJAX_NOTEBOOK_QUICK" in code[0].source, "the first code cell holds the parameters"
 
 
@@ -74,7 +75,8 @@ def test_notebook_runs(name, notebook_env):
     code = _code_cells(nb)
     assert all(c.execution_count for c in code), "every code cell ran"
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]
-    checks = [line for c in code for line in c.source.splitlines() if line.lstrip().startswith("assert ")]
+    checks = [line for c in code for line in c.source.splitlines()
+              if line.lstrip().startswith("assert ")]
     assert len(checks) >= 3, "the notebook checks its key facts"
     last = "".join(o.get("text", "") for o in code[-1].outputs if o.output_type == "stream")
     assert "all checks passed" in last

@@ -29,7 +29,8 @@ def scene_nodes():
 
 
 def test_presets():
-    assert smoothjax.Policy.preset("gaussian").uniform_gene[0] == smoothjax.FAMILIES.index("gaussian")
+    assert (smoothjax.Policy.preset("gaussian").uniform_gene[0]
+            == smoothjax.FAMILIES.index("gaussian"))
     mc = smoothjax.Policy.preset("msaa16").uniform_gene
     assert smoothjax.FAMILIES[mc[0]] == "mc" and smoothjax.SAMPLE_COUNTS[mc[2]] == 16
     assert smoothjax.Policy.preset("mc4").uniform_gene == mc[:2] + (1,)
@@ -44,7 +45,8 @@ def test_nodes_are_stable(scene_nodes):
     other_shape = smoothjax.nodes(scene_like, XS[:5], YS[:5], sigma=0.5, argnums=(0, 1))
     assert [n.path for n in scene_nodes] == [n.path for n in again] == [n.path for n in other_shape]
     assert all(n.families and "gaussian" in n.families for n in scene_nodes)
-    assert all(n.source.split(":")[0].endswith(("test_policies.py", "corpus.py")) for n in scene_nodes)
+    assert all(n.source.split(":")[0].endswith(("test_policies.py", "corpus.py"))
+               for n in scene_nodes)
     assert [n.index for n in scene_nodes] == list(range(len(scene_nodes)))
 
 
@@ -139,7 +141,8 @@ def test_counter_based_draws_one_slot_at_a_time():
 
     seed = seed_from_key(jax.random.PRNGKey(3))
     every = normals(seed, 11, 32, (5, 7), jnp.float32)
-    one_by_one = jax.jit(jax.vmap(lambda k: normals_at(seed, 11, k, (5, 7), jnp.float32)))(jnp.arange(32))
+    one_by_one = jax.jit(jax.vmap(lambda k: normals_at(seed, 11, k, (5, 7), jnp.float32)))(
+        jnp.arange(32))
     np.testing.assert_array_equal(np.asarray(one_by_one), np.asarray(every))
 
 
@@ -149,7 +152,8 @@ def test_dynamic_policy_differentiates():
     f = lambda x: jnp.sin(3.0 * x) * jnp.floor(x)  # noqa: E731
     xs = jnp.linspace(-2.0, 2.0, 16)
     node_list = smoothjax.nodes(f, xs, sigma=0.3)
-    genome = np.tile(np.asarray(smoothjax.Policy.preset("mc8").uniform_gene, np.int32), (len(node_list), 1))
+    genome = np.tile(np.asarray(smoothjax.Policy.preset("mc8").uniform_gene, np.int32),
+                     (len(node_list), 1))
 
     def total(x, g):
         policy = smoothjax.Policy.from_genome(node_list, g)
@@ -176,7 +180,8 @@ def test_population_evaluates_with_one_compilation():
         return jnp.mean(jnp.abs(out))
 
     def population(seed):
-        genomes = np.stack([smoothjax.Policy.random(node_list, seed=seed * 100 + i).genome for i in range(40)])
+        genomes = np.stack([smoothjax.Policy.random(node_list, seed=seed * 100 + i).genome
+                            for i in range(40)])
         return smoothjax.Policy.from_genome(node_list, genomes)
 
     by_vmap = jax.jit(jax.vmap(error, in_axes=(0, None, None)))
@@ -190,14 +195,16 @@ def test_population_evaluates_with_one_compilation():
     assert np.ptp(np.asarray(out_m[1])) > 0  # the individuals really differ
     # Each individual matches its own static program.
     single = smoothjax.Policy.from_genome(node_list, second.genome[7])
-    np.testing.assert_allclose(float(jax.jit(lambda x, y: error(single, x, y))(XS, YS)), float(out_m[1][7]), rtol=1e-5)
+    np.testing.assert_allclose(float(jax.jit(lambda x, y: error(single, x, y))(XS, YS)),
+                               float(out_m[1][7]), rtol=1e-5)
 
 
 def test_restricted_dynamic_policy():
     node_list = smoothjax.nodes(small_shader, XS, YS, sigma=0.5, argnums=(0, 1))
     genome = smoothjax.Policy.random(node_list, seed=5, families=("none", "dorn")).genome
     policy = smoothjax.Policy.from_genome(node_list, genome)
-    run = lambda p: smoothjax.smooth(small_shader, 0.5, argnums=(0, 1), policy=p)(XS, YS)  # noqa: E731
+    run = lambda p: smoothjax.smooth(  # noqa: E731
+        small_shader, 0.5, argnums=(0, 1), policy=p)(XS, YS)
     full = jax.jit(run)(policy)
     restricted = jax.jit(run)(policy.restricted(("none", "dorn")))
     assert smoothjax.FAMILIES.index("dorn") in np.asarray(genome)[:, 0]

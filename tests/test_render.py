@@ -50,7 +50,8 @@ def test_plain_render_pixel_convention():
     img = render_plain(coords, 7, 5)
     assert img.shape == (5, 7, 3) and img.dtype == np.float32
     np.testing.assert_array_equal(img[..., 0], np.broadcast_to(np.arange(7), (5, 7)))  # x = column
-    np.testing.assert_array_equal(img[..., 1], np.broadcast_to(np.arange(5)[:, None], (5, 7)))  # row 0 top
+    # row 0 top
+    np.testing.assert_array_equal(img[..., 1], np.broadcast_to(np.arange(5)[:, None], (5, 7)))
     t_img = render_plain(lambda x, y, t: t + 0.0 * x, 7, 5, t=0.75)  # one array = grey
     np.testing.assert_array_equal(t_img, 0.75)
 
@@ -85,7 +86,8 @@ def test_block_stride_renders_every_kth_block_of_rows(stride):
     """A strided frame (for timing a sample of a slow frame) holds exactly the rows of the
     blocks it keeps, jitter included; a bad stride is refused."""
     scene = get_scene("zigzag_bumps", width=40, height=23)
-    whole = [np.asarray(p) for p in render_planar(scene.fn, 40, 23, samples=4, sigma=0.5, block_rows=3)]
+    whole = [np.asarray(p) for p in render_planar(scene.fn, 40, 23, samples=4, sigma=0.5,
+                                                  block_rows=3)]
     strided = [np.asarray(p) for p in render_planar(scene.fn, 40, 23, samples=4, sigma=0.5,
                                                    block_rows=3, block_stride=stride)]
     rows = [r for b in range(0, 8, stride) for r in range(3 * b, 3 * b + 3) if r < 23]
@@ -106,7 +108,8 @@ def test_jitter_statistics():
     assert abs(mean_dy.mean()) < 3 * 0.5 / np.sqrt(n * 768)
     assert var_x.mean() == pytest.approx(0.25 * (n - 1) / n, rel=0.02)
     # the time is not jittered
-    np.testing.assert_array_equal(render(lambda x, y, t: t + 0.0 * x, 8, 4, t=0.5, samples=16, sigma=0.5), 0.5)
+    np.testing.assert_array_equal(
+        render(lambda x, y, t: t + 0.0 * x, 8, 4, t=0.5, samples=16, sigma=0.5), 0.5)
     # the normals: independent, standard
     z1, z2 = gaussian_pair(7, 11, jnp.arange(200_000, dtype=jnp.uint32))
     z1, z2 = np.asarray(z1, np.float64), np.asarray(z2, np.float64)
@@ -144,8 +147,10 @@ def test_ground_truth_cache(tmp_path, monkeypatch):
         ground_truth_path(scene, samples=32, cache_dir=tmp_path),
         ground_truth_path(scene, t=0.5, samples=16, cache_dir=tmp_path),
         ground_truth_path(scene, samples=16, seed=5, cache_dir=tmp_path),
-        ground_truth_path(get_scene("circles", width=32, height=16), samples=16, cache_dir=tmp_path),
-        ground_truth_path(get_scene("circles_bumps", width=24, height=16), samples=16, cache_dir=tmp_path),
+        ground_truth_path(get_scene("circles", width=32, height=16), samples=16,
+                          cache_dir=tmp_path),
+        ground_truth_path(get_scene("circles_bumps", width=24, height=16), samples=16,
+                          cache_dir=tmp_path),
         ground_truth_path(lambda x, y, t: scene.fn(x, y, t)[0] * 0.5, 24, 16, samples=16,
                           cache_dir=tmp_path, name="circles"),
     }
@@ -240,11 +245,13 @@ def test_png_and_grid(tmp_path):
     back = np.asarray(Image.open(tmp_path / "p.png"))
     np.testing.assert_array_equal(back, to_uint8(pic))
     gt = pic * 0.5
-    panels = comparison_panels(gt, [("no AA", pic, 10.0), ("ours", gt + 0.01, 20.0), ("MSAA 8", pic * 0.6, 80.0)],
+    panels = comparison_panels(gt, [("no AA", pic, 10.0), ("ours", gt + 0.01, 20.0),
+                                    ("MSAA 8", pic * 0.6, 80.0)],
                                baseline_ms=10.0)
     assert panels[0].title == "ground truth" and panels[1].error == pytest.approx(l2_error(pic, gt))
     assert "(2.0x)" in panels[2].caption() and "L2 0.010" in panels[2].caption()
-    out = image_grid(tmp_path / "grid.png", [panels, panels[:2]], title="test", row_titles=["a", "b"])
+    out = image_grid(tmp_path / "grid.png", [panels, panels[:2]], title="test",
+                     row_titles=["a", "b"])
     with Image.open(out) as im:
         assert im.size[0] > 400 and im.size[1] > 200
     image_grid(tmp_path / "one.png", [Panel("x", pic)])

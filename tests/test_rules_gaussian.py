@@ -7,9 +7,10 @@ points (on and next to discontinuities and singularities), sigma in {1e-6, 1e-2,
 Tolerances, per case: |mean - ref| <= 1e-12 + 8 eps sqrt(ref_var + ref_mean^2) + rtol_mean |ref|
 and |var - ref| <= 1e-9 sigma^2 + 1e-24 + rtol_var |ref| (the absolute parts sit at the accuracy
 of the float64 reference itself: its sum of f against the kernel rounds at eps times the size of
-f, so an odd f with a true mean of 0, x**3 at sigma 100, comes out at 1e-10). Exact rules use rtol (1e-8, 1e-6) unless the table says otherwise;
-rules that are not the Gaussian integral (the box-kernel stand-ins) are checked against the kernel
-they implement, and separately against the Gaussian with looser, stated bounds.
+f, so an odd f with a true mean of 0, x**3 at sigma 100, comes out at 1e-10). Exact rules use rtol
+(1e-8, 1e-6) unless the table says otherwise; rules that are not the Gaussian integral (the
+box-kernel stand-ins) are checked against the kernel they implement, and separately against the
+Gaussian with looser, stated bounds.
 """
 
 import jax
@@ -40,13 +41,16 @@ def _reference(case, mu, sigma, kernel):
     if kernel == "box_truncated":
         r = min(np.sqrt(3.0) * sigma, 0.5 * case.distance(mu))
         return kernel_moments(case.ref, mu, sigma, "box", case.breaks, half_width=r)
-    return kernel_moments(case.ref, mu, sigma, "box" if kernel == "box" else "gaussian", case.breaks)
+    return kernel_moments(case.ref, mu, sigma, "box" if kernel == "box" else "gaussian",
+                          case.breaks)
 
 
 def _check(case, mu, sigma, ours, ref, rtol):
     (m, v), (rm, rv) = ours, ref
     roundoff = 8 * np.finfo(np.float64).eps * np.sqrt(abs(rv) + rm * rm)
-    assert abs(m - rm) <= 1e-12 + roundoff + rtol[0] * abs(rm), (case.name, mu, sigma, "mean", m, rm)
+    assert abs(m - rm) <= 1e-12 + roundoff + rtol[0] * abs(rm), (
+        case.name, mu, sigma, "mean", m, rm,
+    )
     assert abs(v - rv) <= 1e-9 * sigma**2 + 1e-24 + rtol[1] * abs(rv), (
         case.name, mu, sigma, "var", v, rv,
     )

@@ -26,14 +26,17 @@ TRUNCATED = ["log", "log1p", "sqrt", "x**0.5", "x**2.5", "rsqrt", "recip", "x**-
 
 
 def _ours(case, mu, sigma, family):
-    mean, var = _compiled(case.fn, family)(jnp.asarray(mu, jnp.float64), jnp.asarray(sigma, jnp.float64))
+    mean, var = _compiled(case.fn, family)(jnp.asarray(mu, jnp.float64),
+                                           jnp.asarray(sigma, jnp.float64))
     return float(mean), float(var)
 
 
 def _check(name, mu, sigma, ours, ref, rtol=(1e-7, 1e-5)):
     (m, v), (rm, rv) = ours, ref
     assert abs(m - rm) <= 1e-12 + rtol[0] * abs(rm), (name, mu, sigma, "mean", m, rm)
-    assert abs(v - rv) <= 1e-9 * sigma**2 + 1e-24 + rtol[1] * abs(rv), (name, mu, sigma, "var", v, rv)
+    assert abs(v - rv) <= 1e-9 * sigma**2 + 1e-24 + rtol[1] * abs(rv), (
+        name, mu, sigma, "var", v, rv,
+    )
 
 
 def _grid(case, sigmas=None):

@@ -47,7 +47,8 @@ def test_list_scenes_is_the_21_benchmark_scenes():
 def test_get_scene_by_name_and_by_parallax():
     a = get_scene("bricks_bumps")
     b = get_scene("bricks", parallax="bumps")
-    assert (a.name, a.shader, a.parallax) == (b.name, b.shader, b.parallax) == ("bricks_bumps", "bricks", "bumps")
+    assert ((a.name, a.shader, a.parallax) == (b.name, b.shader, b.parallax)
+            == ("bricks_bumps", "bricks", "bumps"))
     assert get_scene("fire").parallax == "none"
     assert get_scene("checkerboard").is_grey and not get_scene("fire").is_grey
     assert get_scene("fire").animated and get_scene("zigzag_ripples").animated
@@ -125,7 +126,8 @@ def test_scene_traces_to_supported_float_primitives(name):
         closed = jax.make_jaxpr(scene.fn)(jnp.float32(1.0), jnp.float32(2.0), jnp.float32(0.0))
     found: list = []
     _walk(closed.jaxpr, found)
-    customs = [sub for prim, sub, _ in found if prim == "jit" and sub.startswith("smoothjax_custom_")]
+    customs = [sub for prim, sub, _ in found
+               if prim == "jit" and sub.startswith("smoothjax_custom_")]
     assert customs == (["smoothjax_custom_" + customs[0].split("smoothjax_custom_")[1]]
                        if scene.shader == "bricks" else []), customs
     if scene.shader == "bricks":
@@ -170,7 +172,8 @@ def test_plane_camera_geometry():
     x, y = jnp.float32(37.0), jnp.float32(201.0)
     g = plane(x, y, 0.0)
     np.testing.assert_allclose(float(g.P[2]), 0.0, atol=1e-3)
-    np.testing.assert_allclose([float(g.u), float(g.v)], [-50 * (37 - 240) / 202, -50 * 240 / 202], rtol=1e-6)
+    np.testing.assert_allclose([float(g.u), float(g.v)], [-50 * (37 - 240) / 202, -50 * 240 / 202],
+                               rtol=1e-6)
     to_cam = np.array([0.0 - float(g.u), 0.0 - float(g.v), 50.0])
     np.testing.assert_allclose([float(c) for c in g.V], to_cam / np.linalg.norm(to_cam), atol=1e-6)
     np.testing.assert_allclose(LIGHT, np.array([0.3, 0.8, 1.0]) / math.sqrt(1.73), rtol=1e-12)
@@ -218,8 +221,10 @@ def test_checkerboard_tiles():
     np.testing.assert_allclose(_shade("checkerboard", u + 10.0, v), _LN - base, atol=1e-6)
     np.testing.assert_allclose(np.unique(base), [0.0, _LN], atol=1e-6)
     # square (0..10, 0..10): fract < 0.5 in both -> s = t = 0 -> val = 1
-    np.testing.assert_allclose(_shade("checkerboard", np.float32([5.0]), np.float32([5.0]))[0, 0], _LN, atol=1e-6)
-    np.testing.assert_allclose(_shade("checkerboard", np.float32([15.0]), np.float32([5.0]))[0, 0], 0.0, atol=1e-6)
+    np.testing.assert_allclose(_shade("checkerboard", np.float32([5.0]), np.float32([5.0]))[0, 0],
+                               _LN, atol=1e-6)
+    np.testing.assert_allclose(_shade("checkerboard", np.float32([15.0]), np.float32([5.0]))[0, 0],
+                               0.0, atol=1e-6)
 
 
 def test_circles_radius_and_period():
@@ -227,11 +232,13 @@ def test_circles_radius_and_period():
     ang = np.linspace(0, 2 * np.pi, 37, dtype=np.float32)
     for cx, cy in [(10.0, 10.0), (30.0, -50.0), (-110.0, -190.0)]:  # tile centres (10 mod 20)
         inside = _shade("circles", cx + (r_c - 0.05) * np.cos(ang), cy + (r_c - 0.05) * np.sin(ang))
-        outside = _shade("circles", cx + (r_c + 0.05) * np.cos(ang), cy + (r_c + 0.05) * np.sin(ang))
+        outside = _shade("circles", cx + (r_c + 0.05) * np.cos(ang),
+                         cy + (r_c + 0.05) * np.sin(ang))
         np.testing.assert_allclose(inside, _LN, atol=1e-5)
         np.testing.assert_allclose(outside, 0.0, atol=1e-6)
     # the corners of a tile are outside
-    np.testing.assert_allclose(_shade("circles", np.float32([0.5, 19.5]), np.float32([0.5, 19.5])), 0.0)
+    np.testing.assert_allclose(_shade("circles", np.float32([0.5, 19.5]), np.float32([0.5, 19.5])),
+                               0.0)
 
 
 def test_color_circles_colour_and_varying_radius():
@@ -259,7 +266,8 @@ def test_bricks_mortar_rows_and_stagger():
     # vertical joints: odd rows (y mod 10 > 5) at x mod 20 <= 0.5, even rows shifted by 10
     v_odd = np.float32([-3.0])   # -3 mod 10 = 7 (odd row), mod 5 = 2 (not horizontal mortar)
     v_even = np.float32([-8.0])  # -8 mod 10 = 2 (even row)
-    for u0, want_odd, want_even in [(20.25, True, False), (10.25, False, True), (5.0, False, False)]:
+    for u0, want_odd, want_even in [(20.25, True, False), (10.25, False, True),
+                                    (5.0, False, False)]:
         odd = _shade("bricks", np.float32([u0]), v_odd)[0]
         even = _shade("bricks", np.float32([u0]), v_even)[0]
         assert np.allclose(odd, mortar, atol=1e-6) == want_odd
@@ -267,7 +275,8 @@ def test_bricks_mortar_rows_and_stagger():
     # brick interiors: both brick colours have green 0.02; red between the two reds
     rng = np.random.default_rng(1)
     bu = (rng.integers(-20, 20, 300) * 20 + rng.uniform(1.0, 9.0, 300)).astype(np.float32)
-    bv = (rng.integers(-20, 0, 300) * 10 + rng.uniform(6.0, 9.5, 300)).astype(np.float32)  # odd rows
+    # odd rows
+    bv = (rng.integers(-20, 0, 300) * 10 + rng.uniform(6.0, 9.5, 300)).astype(np.float32)
     inner = _shade("bricks", bu, bv)
     np.testing.assert_allclose(inner[:, 1], 0.02 * _LN, atol=1e-6)
     assert np.all(inner[:, 0] > 0.2 * _LN) and np.all(inner[:, 0] < 1.0 * _LN)
@@ -354,8 +363,10 @@ def test_height_field_gradient_is_the_true_derivative(kind):
         t = jnp.float64(0.3)
         h, hu, hv = height_field(kind, u, v, t)
         eps = 1e-6
-        num_u = (height_field(kind, u + eps, v, t)[0] - height_field(kind, u - eps, v, t)[0]) / (2 * eps)
-        num_v = (height_field(kind, u, v + eps, t)[0] - height_field(kind, u, v - eps, t)[0]) / (2 * eps)
+        num_u = (height_field(kind, u + eps, v, t)[0]
+                 - height_field(kind, u - eps, v, t)[0]) / (2 * eps)
+        num_v = (height_field(kind, u, v + eps, t)[0]
+                 - height_field(kind, u, v - eps, t)[0]) / (2 * eps)
         if kind == "bumps":
             a = 2 * np.mod(np.asarray(u) / 2, 1) - 1
             b = 2 * np.mod(np.asarray(v) / 2, 1) - 1
@@ -379,13 +390,16 @@ def test_parallax_normal_and_offset():
         np.testing.assert_allclose(np.asarray(n2), 1.0, atol=1e-5)
         h, hu, hv = height_field(kind, g.u, g.v, 0.1)
         np.testing.assert_allclose(np.asarray(s.u), np.asarray(g.u + h * g.V[0]), rtol=1e-6)
-        np.testing.assert_allclose(np.asarray(s.N[0] / s.N[2]), np.asarray(hu), rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(s.N[0] / s.N[2]), np.asarray(hu), rtol=1e-4,
+                                   atol=1e-5)
     # ripples move with time, bumps do not
-    assert float(jnp.abs(height_field("ripples", 3.0, 4.0, 0.0)[0] - height_field("ripples", 3.0, 4.0, 0.2)[0])) > 0.01
-    assert float(height_field("bumps", 0.5, 0.5, 0.0)[0]) == float(height_field("bumps", 0.5, 0.5, 0.7)[0])
+    assert float(jnp.abs(height_field("ripples", 3.0, 4.0, 0.0)[0]
+                         - height_field("ripples", 3.0, 4.0, 0.2)[0])) > 0.01
+    assert (float(height_field("bumps", 0.5, 0.5, 0.0)[0])
+            == float(height_field("bumps", 0.5, 0.5, 0.7)[0]))
 
 
-# -- Gabor noise -------------------------------------------------------------------------------------
+# -- Gabor noise -----------------------------------------------------------------------------------
 
 
 def test_gabor_constants():
@@ -402,7 +416,8 @@ def test_gabor_matches_a_literal_scalar_implementation():
     rng = np.random.default_rng(6)
     near = rng.uniform(-60, 60, (60, 2))  # cells around the origin, seed 0 and negative indices
     far = np.stack([rng.uniform(-13000, 13000, 40), rng.uniform(-13000, 0, 40)], -1)
-    pts = np.concatenate([near, far, [[0.0, 0.0], [1e-3, 19.53], [5120.0, -5120.0]]]).astype(np.float32)
+    pts = np.concatenate([near, far, [[0.0, 0.0], [1e-3, 19.53], [5120.0, -5120.0]]]).astype(
+        np.float32)
     ours = np.asarray(jax.jit(gabor_plain)(pts[:, 0], pts[:, 1]))
     ref = np.array([gabor_reference(float(a), float(b)) for a, b in pts])
     small = np.abs(pts).max(1) < 100
@@ -417,7 +432,8 @@ def test_gabor_is_one_node_that_works_under_jit_and_vmap():
     y = jnp.linspace(-900.0, -40.0, 33)
     plain = gabor_noise(x, y)
     np.testing.assert_allclose(np.asarray(jax.jit(gabor_noise)(x, y)), np.asarray(plain), atol=1e-7)
-    np.testing.assert_allclose(np.asarray(jax.vmap(gabor_noise)(x, y)), np.asarray(plain), atol=1e-6)
+    np.testing.assert_allclose(np.asarray(jax.vmap(gabor_noise)(x, y)), np.asarray(plain),
+                               atol=1e-6)
     jaxpr = jax.make_jaxpr(gabor_noise)(x, y).jaxpr
     assert len(jaxpr.eqns) == 1 and jaxpr.eqns[0].params["name"].endswith("gabor_noise")
     # the noise is reproducible and has roughly unit-ish scale
@@ -430,7 +446,9 @@ def test_filtered_gabor_rule():
     rule = jax.jit(filtered_gabor)
     m0, v0 = rule(x, 0.0, y, 0.0)
     # no variance: the plain sum over the other normalisation (the original's 0.09% mismatch)
-    np.testing.assert_allclose(np.asarray(m0), np.asarray(gabor_plain(x, y)) * scale_f(1, .05, .05, 64) / scale_g(1, .05, .05, 64), atol=1e-6)
+    np.testing.assert_allclose(np.asarray(m0),
+                               np.asarray(gabor_plain(x, y)) * scale_f(1, .05, .05, 64)
+                               / scale_g(1, .05, .05, 64), atol=1e-6)
     assert float(v0[0]) == pytest.approx(1.0 / 9.0, rel=0.01)  # var' / scale_g^2 = 1/9 at t = 0
     # more input variance -> a lower-frequency, weaker kernel -> less output variance and mean
     prev_v, prev_amp = float(v0[0]), float(jnp.mean(jnp.abs(m0)))

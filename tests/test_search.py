@@ -27,7 +27,13 @@ from smoothjax.search import (
     shares,
     spearman,
 )
-from smoothjax.search._genetic import Operators, genome_key, initial_population, next_generation, uniform_genome
+from smoothjax.search._genetic import (
+    Operators,
+    genome_key,
+    initial_population,
+    next_generation,
+    uniform_genome,
+)
 
 sys.path.insert(0, str(Path(__file__).parent))
 import search_job  # noqa: E402
@@ -96,7 +102,8 @@ def test_operators_are_deterministic_and_valid(shader_nodes):
     for a, b in zip(first, again):
         np.testing.assert_array_equal(np.stack(a), np.stack(b))
     assert any(not np.array_equal(np.stack(a), np.stack(b)) for a, b in zip(first[1:], other[1:]))
-    limits = np.array([len(smoothjax.FAMILIES), len(smoothjax.CORRELATIONS), len(smoothjax.SAMPLE_COUNTS)])
+    limits = np.array([len(smoothjax.FAMILIES), len(smoothjax.CORRELATIONS),
+                       len(smoothjax.SAMPLE_COUNTS)])
     allowed = {f for n in shader_nodes for f in n.families}
     for pop in first:
         genomes = np.stack(pop)
@@ -123,7 +130,8 @@ def test_search_finds_a_frontier_better_than_uniform(setup, reference):
     """The (thinned) frontier beats every individual in predicted time and, up to the thinning
     step, in error; it reaches an error no larger than every uniform guess's."""
     errors, times = reference.errors, reference.predicted_relative
-    assert len(errors) == search_job.CONFIG.population * search_job.CONFIG.generations * search_job.CONFIG.restarts
+    assert len(errors) == (search_job.CONFIG.population * search_job.CONFIG.generations
+                           * search_job.CONFIG.restarts)
     front = [(p.seconds, p.error) for p in reference.frontier]
     assert all(a[0] <= b[0] and a[1] > b[1] for a, b in zip(front, front[1:]))
     assert min(e for _, e in front) == pytest.approx(np.nanmin(errors))
@@ -162,7 +170,8 @@ def test_each_distinct_genome_is_evaluated_once(setup, reference):
 def test_interrupted_search_resumes_to_the_same_frontier(setup, reference, tmp_path):
     checkpoint = tmp_path / "search.npz"
     with pytest.raises(SearchInterrupted):
-        run(setup, search_job.CONFIG, checkpoint=checkpoint, progress=False, retime=False, stop_after=4)
+        run(setup, search_job.CONFIG, checkpoint=checkpoint, progress=False, retime=False,
+            stop_after=4)
     assert checkpoint.exists()
     resumed = run(setup, search_job.CONFIG, checkpoint=checkpoint, progress=False, retime=False)
     assert resumed.evaluations == search_job.CONFIG.generations * search_job.CONFIG.restarts - 4
@@ -315,7 +324,8 @@ def test_cost_model_keeps_priced_slopes_within_its_latitude(latitude):
 
 
 def _fan_costs():
-    """NodeCosts of e = exp(x); sin(e) * cos(e): nodes exp (0), sin (1) and cos (2) of e, mul (3)."""
+    """NodeCosts of e = exp(x); sin(e) * cos(e): nodes exp (0), sin (1) and cos (2) of e, mul
+    (3)."""
     import jax.numpy as jnp
 
     def f(x):
@@ -363,7 +373,8 @@ def _genome(*genes):
     # (family, count index: 1 is 4 samples, 3 is 16) of exp, sin, cos, mul
     ([("mc", 1)] * 4, 4, 4),  # one group (MSAA 4): draws x, reduces the product
     ([("gaussian", 0), ("mc", 1), ("mc", 1), ("mc", 1)], 8, 4),  # sin and cos draw e afresh
-    ([("mc", 1), ("mc", 1), ("mc", 3), ("gaussian", 0)], 4 + 16, 4 + 4 + 16),  # counts differ at cos
+    # counts differ at cos
+    ([("mc", 1), ("mc", 1), ("mc", 3), ("gaussian", 0)], 4 + 16, 4 + 4 + 16),
     ([("gaussian", 0), ("delta", 0), ("none", 0), ("box", 0)], 0, 0),
 ])
 def test_mc_boundaries_count_draws_and_reductions(genes, fresh, reduce):
@@ -394,7 +405,8 @@ def test_variance_liveness(genes, read):
               for i, (g, c) in enumerate(zip(genes, cheap))]
     assert costs.of(genome) == pytest.approx(costs.base + sum(priced))
     as_none = [c or g == "none" for g, c in zip(genes, cheap)]
-    assert costs.by_family(genome)[none] == pytest.approx(sum(p for p, n in zip(priced, as_none) if n))
+    assert costs.by_family(genome)[none] == pytest.approx(
+        sum(p for p, n in zip(priced, as_none) if n))
 
 
 def test_a_flat_node_stops_the_variance():
@@ -457,7 +469,8 @@ def test_linearisation_liveness_matches_dead_code_elimination(seed):
     for _ in range(12):
         genome = np.stack([rng.integers(k, size=7) for k in limits], axis=-1).astype(np.int32)
         tangents, values = costs.linearised(genome)
-        assert np.flatnonzero(tangents | values).tolist() == _live_linearisations(costs, genome), genome
+        assert (np.flatnonzero(tangents | values).tolist()
+                == _live_linearisations(costs, genome)), genome
         live_counts.append(int((tangents | values).sum()))
     assert max(live_counts) > 0  # the draws exercise live linearisations
 
@@ -472,7 +485,8 @@ def test_linearisation_and_correlation_are_priced():
     from smoothjax.search import CostModel
 
     costs = smoothjax.node_costs(lambda x: jnp.sin(x) * x, np.ones(8, np.float32), sigma=0.5)
-    zero, affine = uniform_genome(2, "gaussian"), uniform_genome(2, "gaussian", correlation="affine")
+    zero, affine = (uniform_genome(2, "gaussian"),
+                    uniform_genome(2, "gaussian", correlation="affine"))
     constant = uniform_genome(2, "gaussian", correlation="constant")
     assert costs.linearisation(zero) == 0 and costs.linearisation(uniform_genome(2, "delta")) == 0
     assert costs.linearisation(affine) == pytest.approx(costs.lin[0]) and costs.lin[0] > 0
@@ -480,7 +494,8 @@ def test_linearisation_and_correlation_are_priced():
     assert costs.of(zero) < costs.of(constant) < costs.of(affine)
 
     def seconds(genome):
-        return float(1e-3 + 2e-5 * costs.by_family(genome).sum() + 7e-5 * costs.linearisation(genome))
+        return float(1e-3 + 2e-5 * costs.by_family(genome).sum()
+                     + 7e-5 * costs.linearisation(genome))
 
     genomes = [uniform_genome(2, f, correlation=c) for f in ("gaussian", "box", "none", "delta")
                for c in ("zero", "affine")]
@@ -545,7 +560,8 @@ def test_calibration_presets_carry_a_linearisation():
     assert len(presets) == len(guesses) + 1
     carried = [float(costs.linearisation(g)) for g in presets]
     assert carried[-1] > 0 and max(carried[:-1]) < carried[-1]
-    assert [costs.linearisation(g) for g in calibration_presets(n, smoothjax.FAMILIES, ("gaussian",))] == [0]
+    assert [costs.linearisation(g)
+            for g in calibration_presets(n, smoothjax.FAMILIES, ("gaussian",))] == [0]
     assert len(calibration_presets(n, smoothjax.FAMILIES, (LINEARISATION_PRESET,))) == 1
     assert len(calibration_presets(n, ("none", "dorn"))) == 2  # no Gaussian rules: none added
 
@@ -597,7 +613,8 @@ def test_cost_model_fits_mc_boundaries():
 
     g, b = ("gaussian", 0), ("box", 0)
     presets = [_genome(*[p] * 4) for p in [g, b, ("mc", 0), ("mc", 2), ("mc", 4)]]
-    mixed = [_genome(g, ("mc", 1), ("mc", 1), ("mc", 1)), _genome(("mc", 1), ("mc", 1), ("mc", 3), g),
+    mixed = [_genome(g, ("mc", 1), ("mc", 1), ("mc", 1)),
+             _genome(("mc", 1), ("mc", 1), ("mc", 3), g),
              _genome(b, ("mc", 3), g, ("mc", 0)), _genome(("mc", 2), b, b, g)]
     probe = _genome(("mc", 2), b, ("mc", 1), ("mc", 1))
     calibration = presets + mixed, [seconds(x) for x in presets + mixed]
@@ -624,10 +641,12 @@ def test_prepare_calibrates_on_mixed_programs(setup):
     presets = 4  # search_job's calibration
     mixed = setup.cost_model.fit_genomes[presets:]
     assert len(mixed) == search_job.MIXED_CALIBRATION
-    again = mixed_genomes(Operators(setup.nodes, GeneticConfig(families=setup.families)), len(mixed),
+    again = mixed_genomes(Operators(setup.nodes, GeneticConfig(families=setup.families)),
+                          len(mixed),
                           np.random.default_rng(smoothjax.search._search.MIXED_CALIBRATION_SEED))
     assert all(np.array_equal(a, b) for a, b in zip(mixed, again))
-    assert all(len(set(g[:, 0].tolist())) > 1 and np.all(np.asarray(smoothjax.SAMPLE_COUNTS)[g[:, 2]] <= 8)
+    assert all(len(set(g[:, 0].tolist())) > 1
+               and np.all(np.asarray(smoothjax.SAMPLE_COUNTS)[g[:, 2]] <= 8)
                for g in mixed)
     assert all(setup.timer.cached_seconds(g) == s
                for g, s in zip(setup.cost_model.fit_genomes, setup.cost_model.fit_seconds))
@@ -661,7 +680,8 @@ def test_frontier_leaves_out_predicted_times_when_rounds_run_out(setup, monkeypa
     monkeypatch.setattr(smoothjax.search._search, "RETIME_ROUNDS", 0)
     result = run(setup, GeneticConfig(population=8, generations=2, restarts=1, seed=12),
                  progress=False, retime=True, validate=5)
-    timed = [np.asarray(g) for g in result.validation["genomes"]] + list(result.cost_model.fit_genomes)
+    timed = ([np.asarray(g) for g in result.validation["genomes"]]
+             + list(result.cost_model.fit_genomes))
     assert result.frontier and all(p.measured for p in result.frontier)
     assert all(any(np.array_equal(p.policy.genome, g) for g in timed) for p in result.frontier)
     assert all(p.seconds == setup.timer.cached_seconds(p.policy.genome) for p in result.frontier)
@@ -693,7 +713,8 @@ def test_a_resumed_search_takes_its_bred_timings_from_the_checkpoint(setup, refe
     refits the same model without timing anything, even with an empty timing cache."""
     checkpoint = tmp_path / "search.npz"
     with pytest.raises(SearchInterrupted):
-        run(setup, search_job.CONFIG, checkpoint=checkpoint, progress=False, retime=False, stop_after=4)
+        run(setup, search_job.CONFIG, checkpoint=checkpoint, progress=False, retime=False,
+            stop_after=4)
 
     class NoTiming:
         measured, warmup_s, runs_s = 0, 0.0, 0.0
@@ -717,7 +738,8 @@ def test_times_measured_elsewhere_are_not_timed_again(setup):
     from smoothjax.search._search import _record_measured
 
     timer = StaticTimer(search_job.shader, 0.3, 0, search_job.TIME, setup.nodes)
-    genomes, labels, _ = initial_guesses(len(setup.nodes), GeneticConfig(families=search_job.FAMILIES))
+    genomes, labels, _ = initial_guesses(len(setup.nodes),
+                                         GeneticConfig(families=search_job.FAMILIES))
     guesses = dict(zip(labels, genomes))
     _record_measured(timer, guesses, {"plain": 0.5, "msaa8": 2.0})
     assert (timer.plain_seconds(), timer.seconds(guesses["msaa8"]), timer.measured) == (0.5, 2.0, 0)
@@ -783,7 +805,8 @@ def test_seconds_many_compiles_in_threads_then_times_one_at_a_time(setup, monkey
     timer = StaticTimer(search_job.shader, 0.3, 0, search_job.TIME, setup.nodes, frame=frame)
     genomes = [uniform_genome(len(setup.nodes), f) for f in ("gaussian", "box", "tent", "none")]
     first = timer.seconds(genomes[3])
-    got = timer.seconds_many([genomes[0], genomes[1], genomes[0], genomes[2], genomes[3]], threads=threads)
+    got = timer.seconds_many([genomes[0], genomes[1], genomes[0], genomes[2], genomes[3]],
+                             threads=threads)
     # the fake's ratios count the timings (1 for the first), times the plain program's 0.5 s
     assert first == 0.5 and got == [1.0, 1.5, 1.0, 2.0, 0.5] and timer.measured == 5  # and plain
     assert got[:2] == [timer.seconds(g) for g in genomes[:2]] and timer.measured == 5
@@ -913,7 +936,8 @@ def test_cost_model_fits_in_the_weighting_asked_for(weighting):
     assert model.weighting == (weighting or AVERAGED)
     assert model.lin_slope == pytest.approx(7e-5, rel=1e-6)
     np.testing.assert_allclose(model.seconds(np.stack(genomes)), seconds, rtol=1e-6)
-    noisy = list(np.asarray(seconds) * np.exp(np.random.default_rng(0).normal(0, 0.3, len(seconds))))
+    noisy = list(np.asarray(seconds)
+                 * np.exp(np.random.default_rng(0).normal(0, 0.3, len(seconds))))
     each = [CostModel.fit(costs, 1e-3, genomes, noisy, w).seconds(np.stack(genomes))
             for w in RESIDUAL_WEIGHTINGS]
     if model.weighting == AVERAGED:

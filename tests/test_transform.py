@@ -74,11 +74,16 @@ def test_trig_and_exp_of_an_affine_gaussian_are_exact(fn, closed):
 # (function, numpy twin, mu, correlation mode). A product of two values that depend on the same
 # input needs their correlation: with rho = 0 its covariance, a sigma^2 term, is lost.
 COMPOSITIONS = {
-    "sin(x^2) + x^2/100": (lambda x: jnp.sin(x**2) + x**2 / 100, lambda x: np.sin(x**2) + x**2 / 100, 1.3, "zero"),
-    "cos(exp(x/3))": (lambda x: jnp.cos(jnp.exp(x / 3)), lambda x: np.cos(np.exp(x / 3)), 0.7, "zero"),
-    "exp(-sin(x)^2)": (lambda x: jnp.exp(-jnp.sin(x) ** 2), lambda x: np.exp(-np.sin(x) ** 2), 0.9, "zero"),
-    "exp(sin(x)) * x": (lambda x: jnp.exp(jnp.sin(x)) * x, lambda x: np.exp(np.sin(x)) * x, 0.4, "affine"),
-    "sin(x) * cos(x) + x^3": (lambda x: jnp.sin(x) * jnp.cos(x) + x**3, lambda x: np.sin(x) * np.cos(x) + x**3, -0.8, "affine"),
+    "sin(x^2) + x^2/100": (lambda x: jnp.sin(x**2) + x**2 / 100,
+                           lambda x: np.sin(x**2) + x**2 / 100, 1.3, "zero"),
+    "cos(exp(x/3))": (lambda x: jnp.cos(jnp.exp(x / 3)), lambda x: np.cos(np.exp(x / 3)), 0.7,
+                      "zero"),
+    "exp(-sin(x)^2)": (lambda x: jnp.exp(-jnp.sin(x) ** 2), lambda x: np.exp(-np.sin(x) ** 2),
+                       0.9, "zero"),
+    "exp(sin(x)) * x": (lambda x: jnp.exp(jnp.sin(x)) * x, lambda x: np.exp(np.sin(x)) * x, 0.4,
+                        "affine"),
+    "sin(x) * cos(x) + x^3": (lambda x: jnp.sin(x) * jnp.cos(x) + x**3,
+                              lambda x: np.sin(x) * np.cos(x) + x**3, -0.8, "affine"),
 }
 
 
@@ -106,7 +111,8 @@ def test_products_of_dependent_values_need_the_correlation():
     sigmas = np.array([0.01, 0.02, 0.04, 0.08])
     with jax.enable_x64(True):
         errors = [
-            abs(float(smoothjax.smooth(fn, float(s))(jnp.float64(mu))) - kernel_moments(ref, mu, float(s))[0])
+            abs(float(smoothjax.smooth(fn, float(s))(jnp.float64(mu)))
+                - kernel_moments(ref, mu, float(s))[0])
             for s in sigmas
         ]
     slope = np.polyfit(np.log(sigmas), np.log(errors), 1)[0]
@@ -223,7 +229,8 @@ def test_a_complex_smoothed_value_is_a_clear_error():
         smoothjax.smooth(spectrum, 0.5)(jnp.ones(4))
     message = str(err.value)
     assert "real and imaginary parts" in message and "integer arithmetic" not in message
-    assert re.search(rf"test_transform.py:{spectrum.__code__.co_firstlineno + 1}\b", message), message
+    assert re.search(rf"test_transform.py:{spectrum.__code__.co_firstlineno + 1}\b",
+                     message), message
 
 
 def test_custom_smooth_rule():
@@ -240,10 +247,12 @@ def test_custom_smooth_rule():
         return smoothjax.Moments(mean, second - mean**2)
 
     assert float(bump(0.5, 2.0)) == pytest.approx(np.exp(-0.125))
-    assert float(jax.jit(jax.vmap(bump, in_axes=(0, None)))(jnp.ones(3), 2.0)[0]) == pytest.approx(np.exp(-0.5))
+    assert (float(jax.jit(jax.vmap(bump, in_axes=(0, None)))(jnp.ones(3), 2.0)[0])
+            == pytest.approx(np.exp(-0.5)))
     with jax.enable_x64(True):
         for family in ("gaussian", "quadrature"):
-            got = smoothjax.smooth(lambda x: bump(x, 2.0) * 3.0, 0.7, policy=family)(jnp.float64(0.4))
+            got = smoothjax.smooth(lambda x: bump(x, 2.0) * 3.0, 0.7, policy=family)(
+                jnp.float64(0.4))
             truth, _ = kernel_moments(lambda x: np.exp(-x * x / 2.0) * 3.0, 0.4, 0.7, "gaussian")
             tol = 1e-12 if family == "gaussian" else 2e-3
             assert abs(float(got) - truth) <= tol, (family, float(got), truth)

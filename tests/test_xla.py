@@ -23,7 +23,8 @@ OPTION = "--xla_backend_extra_options=" + MULTI_OUTPUT_FUSION
          "--xla_force_host_platform_device_count=4 " + OPTION),
         ("--xla_backend_extra_options=other_option",
          "--xla_backend_extra_options=other_option," + MULTI_OUTPUT_FUSION),
-        (OPTION + " --xla_backend_optimization_level=0", OPTION + " --xla_backend_optimization_level=0"),
+        (OPTION + " --xla_backend_optimization_level=0",
+         OPTION + " --xla_backend_optimization_level=0"),
     ],
 )
 def test_the_option_joins_existing_flags_once(flags, expected):

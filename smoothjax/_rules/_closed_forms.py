@@ -212,7 +212,8 @@ def clip(mu, v, lo, hi):
     cancels whether mu is inside or far outside): with a, b the standardised bounds,
     E[clip - c] = (lo - c) Phi(a) + (hi - c) Q(b) + (mu - c) P_in + s (phi(a) - phi(b)),
     E[(clip - c)^2] = (lo - c)^2 Phi(a) + (hi - c)^2 Q(b)
-                      + (mu - c)^2 P_in + 2 (mu - c) s (phi(a) - phi(b)) + v (P_in + a phi(a) - b phi(b))."""
+                      + (mu - c)^2 P_in + 2 (mu - c) s (phi(a) - phi(b))
+                      + v (P_in + a phi(a) - b phi(b))."""
     s = jnp.sqrt(v)
     c = jnp.clip(mu, lo, hi)
     # Standardised bounds beyond +-40 change nothing (Phi is 0 or 1, phi is 0) but would overflow

@@ -168,7 +168,8 @@ def truncated_reciprocal(mu, v, kernel: str, lam: float = LAMBDA):
 
 
 _RECIPROCAL_SERIES = {
-    (kernel, count): _reciprocal_series(kernel, count) for kernel in ("box", "tent") for count in (13, 27)
+    (kernel, count): _reciprocal_series(kernel, count)
+    for kernel in ("box", "tent") for count in (13, 27)
 }
 
 

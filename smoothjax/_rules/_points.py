@@ -74,8 +74,9 @@ def evaluate_samples(node, invals: Sequence[Any], points: Sequence[Any], guard: 
 def evaluate_points(node, invals: Sequence[Any], points: Sequence[Any]) -> tuple[list, Any]:
     """Evaluate the node's primitive at `points` (one array per random input, with a leading
     points axis; exact inputs are passed as they are), vectorised over the points (quadrature:
-    its 9 to 49 points unrolled would multiply the compiled program's size). Returns (outputs, valid) with `valid` the
-    mask of points inside the domain (None when the primitive has no restricted domain)."""
+    its 9 to 49 points unrolled would multiply the compiled program's size). Returns (outputs,
+    valid) with `valid` the mask of points inside the domain (None when the primitive has no
+    restricted domain)."""
     axes = [0 if is_random(v) else None for v in invals]
     args = [p if is_random(v) else v for v, p in zip(invals, points)]
 

@@ -180,10 +180,12 @@ def _while(interp, eqn, invals, path):
     cpath, bpath = path + ("while", "cond"), path + ("while", "body")
 
     def run_body(carry_vals, _):
-        return interp.eval_jaxpr(eqn.params["body_jaxpr"], list(body_consts) + list(carry_vals), bpath)
+        return interp.eval_jaxpr(eqn.params["body_jaxpr"], list(body_consts) + list(carry_vals),
+                                 bpath)
 
     def run_cond(carry_vals):
-        (pred,) = interp.eval_jaxpr(eqn.params["cond_jaxpr"], list(cond_consts) + list(carry_vals), cpath)
+        (pred,) = interp.eval_jaxpr(eqn.params["cond_jaxpr"],
+                                    list(cond_consts) + list(carry_vals), cpath)
         if is_random(pred):
             raise UnsupportedPrimitiveError(
                 "a `while` loop whose condition depends on a smoothed value (at "

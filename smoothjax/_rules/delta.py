@@ -1,8 +1,9 @@
 """The `delta` family: first-order linearisation. The mean is the primitive at the input means;
 the variance is sum_i (df/dx_i)^2 v_i + 2 (df/da)(df/db) cov(a, b), with the partial derivatives
 from `jax.jvp` and the covariance from the affine correlation (the operands' gradients with
-respect to the smoothed inputs), so chains of delta nodes propagate the exact Jacobian. Exact for affine parts of a program (camera geometry, D1); blind to the kinks and
-jumps of non-smooth primitives (their derivative is 0 or undefined there)."""
+respect to the smoothed inputs), so chains of delta nodes propagate the exact Jacobian. Exact for
+affine parts of a program (camera geometry, D1); blind to the kinks and jumps of non-smooth
+primitives (their derivative is 0 or undefined there)."""
 
 from __future__ import annotations
 

@@ -31,7 +31,8 @@ def guarded(moments: Callable, x, *extra, plain: Callable | None = None) -> tupl
     positive = x.var > 0
     v = jnp.where(positive, x.var, 1.0)
     mean, var = moments(x.mean, v, *extra)
-    exact = plain(x.mean) if plain is not None else moments(x.mean, jnp.full_like(v, _TINY), *extra)[0]
+    exact = (plain(x.mean) if plain is not None
+             else moments(x.mean, jnp.full_like(v, _TINY), *extra)[0])
     return jnp.where(positive, mean, exact), jnp.where(positive, var, 0.0)
 
 
@@ -143,7 +144,8 @@ def _pow(node, x, y, **params):
     prod_mean, prod_var = product_moments(lmean, lvar, y.mean, y.var, 0.0)
     positive = prod_var > 0
     mean, var = cf.exp(prod_mean, jnp.where(positive, prod_var, 1.0))
-    return [node.output(jnp.where(positive, mean, jnp.exp(prod_mean)), jnp.where(positive, var, 0.0))]
+    return [node.output(jnp.where(positive, mean, jnp.exp(prod_mean)),
+                        jnp.where(positive, var, 0.0))]
 
 
 # -- arithmetic -----------------------------------------------------------------------------------

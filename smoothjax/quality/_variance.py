@@ -392,4 +392,5 @@ def adjust_variance(
 
 
 __all__ = ["GROUP_MODES", "VARIANCE_TRANSPARENT", "VarianceAdjustment", "adjust_std_scale",
-           "adjust_variance", "adjustable_nodes", "clipped_rmse", "per_node_policy", "rmse", "variance_groups"]
+           "adjust_variance", "adjustable_nodes", "clipped_rmse", "per_node_policy", "rmse",
+           "variance_groups"]

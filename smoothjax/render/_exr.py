@@ -74,7 +74,8 @@ def write_exr(path: str | os.PathLike, image: Any, *, dtype: str = "float32",
         elif isinstance(value, (np.floating,)):
             value = float(value)
         if not isinstance(value, (str, int, float)):
-            raise TypeError(f"EXR header value for {key!r} must be str, int or float, got {type(value).__name__}")
+            raise TypeError(f"EXR header value for {key!r} must be str, int or float, "
+                            f"got {type(value).__name__}")
         hdr[key] = value
     try:
         with atomic_path(path, suffix=".exr") as tmp, OpenEXR.File(hdr, channels) as f:
@@ -119,11 +120,13 @@ def read_exr(path: str | os.PathLike, *, with_header: bool = False) -> Any:
             elif "RGBA" in channels:
                 image = np.array(channels["RGBA"].pixels[..., :3], copy=True)
             else:
-                raise ExrError(f"EXR file {path!r} has no RGB or Y channels (it has {sorted(channels)})")
+                raise ExrError(f"EXR file {path!r} has no RGB or Y channels "
+                               f"(it has {sorted(channels)})")
     except ExrError:
         raise
     except Exception as exc:
-        raise ExrError(f"could not read EXR file {path!r} (truncated or malformed?): {exc}") from exc
+        raise ExrError(
+            f"could not read EXR file {path!r} (truncated or malformed?): {exc}") from exc
     if image.ndim not in (2, 3):
         raise ExrError(f"EXR file {path!r} holds an array of unexpected shape {image.shape}")
     return (image, header) if with_header else image

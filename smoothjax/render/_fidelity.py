@@ -217,5 +217,5 @@ def ground_truth_fidelity(shader: str, n_pixels: int | None = 4000, samples: int
             "pixels": float(W * H if n_pixels is None else n_pixels)}
 
 
-__all__ = ["discontinuity_mask", "ground_truth_fidelity", "load_reference", "no_aa_fidelity", "precision_mask",
-           "reference_dir", "render_float64"]
+__all__ = ["discontinuity_mask", "ground_truth_fidelity", "load_reference", "no_aa_fidelity",
+           "precision_mask", "reference_dir", "render_float64"]

@@ -54,7 +54,8 @@ def as_rgb(out: Any) -> tuple[Any, Any, Any]:
     """A pixel function's output as three planes: a tuple of 3 is kept, one array is grey."""
     if isinstance(out, (tuple, list)):
         if len(out) != 3:
-            raise ValueError(f"a pixel function must return (r, g, b) or one array; got {len(out)} outputs")
+            raise ValueError("a pixel function must return (r, g, b) or one array; "
+                             f"got {len(out)} outputs")
         return tuple(out)  # type: ignore[return-value]
     return (out, out, out)
 
@@ -71,7 +72,8 @@ def _accumulate(fn: PixelFn, xs: Any, ys: Any, t: Any, index: Any, samples: int,
     shape = jnp.shape(xs)
     if sigma == 0.0:
         out = as_rgb(fn(xs, ys, t))
-        return tuple(jnp.broadcast_to(jnp.asarray(c, jnp.float32), shape) for c in out)  # type: ignore[return-value]
+        return tuple(  # type: ignore[return-value]
+            jnp.broadcast_to(jnp.asarray(c, jnp.float32), shape) for c in out)
 
     def body(k, acc):
         zx, zy = gaussian_pair(seed, k, index)
@@ -101,7 +103,8 @@ def _frame_impl(fn: PixelFn, width: int, height: int, blocks: Any, grid_x: Any, 
         return _accumulate(fn, xs, ys, t, index, samples, sigma, seed)
 
     planes = lax.map(block, (blocks, grid_x, grid_y))
-    return tuple(p.reshape(n_blocks * block_rows, width)[:height] for p in planes)  # type: ignore[return-value]
+    return tuple(  # type: ignore[return-value]
+        p.reshape(n_blocks * block_rows, width)[:height] for p in planes)
 
 
 _impl = jax.jit(_frame_impl, static_argnums=_IMPL_STATIC)

@@ -227,7 +227,8 @@ def training_set(scene: SceneLike, width: int | None = None, height: int | None 
         data = load_npz(path) if path.exists() else None
         if data is not None and {"points", "ground_truth", "offsets"} <= set(data) and \
                 data["points"].shape == (n_points, 3):
-            return TrainingSet(data["points"], data["ground_truth"], data["offsets"], name, w, h, seed)
+            return TrainingSet(data["points"], data["ground_truth"], data["offsets"], name, w, h,
+                               seed)
     points = training_points(n_points, w, h, seed)
     offsets = training_offsets(samples, seed)
     planes = _points_gt(fn, jnp.asarray(points[:, 0]), jnp.asarray(points[:, 1]),

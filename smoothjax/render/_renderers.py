@@ -34,7 +34,8 @@ GROUND_TRUTH_SEED = 1_000_003
 SceneLike = Scene | Callable[[Any, Any, Any], Any]
 
 
-def resolve(scene: SceneLike, width: int | None, height: int | None) -> tuple[Callable, str, int, int]:
+def resolve(scene: SceneLike, width: int | None,
+            height: int | None) -> tuple[Callable, str, int, int]:
     """(fn, name, width, height) of a Scene or a plain pixel function.
 
     A Scene renders at its own size; asking for another size is an error (the camera's field of
@@ -45,7 +46,8 @@ def resolve(scene: SceneLike, width: int | None, height: int | None) -> tuple[Ca
         h = scene.height if height is None else int(height)
         if (w, h) != (scene.width, scene.height):
             raise ValueError(
-                f"scene {scene.name!r} is set up for {scene.width} x {scene.height}, not {w} x {h}: "
+                f"scene {scene.name!r} is set up for {scene.width} x {scene.height}, "
+                f"not {w} x {h}: "
                 f"use get_scene({scene.name!r}, width={w}, height={h})"
             )
         return scene.fn, scene.name, w, h
@@ -78,7 +80,8 @@ def render_plain(scene: SceneLike, width: int | None = None, height: int | None 
 
 
 def render_msaa(scene: SceneLike, n: int, width: int | None = None, height: int | None = None,
-                t: float = 0.0, *, seed: int = MSAA_SEED, block_rows: int | None = None) -> np.ndarray:
+                t: float = 0.0, *, seed: int = MSAA_SEED,
+                block_rows: int | None = None) -> np.ndarray:
     """The MSAA baseline: the mean of n Gaussian-jittered samples per pixel (sigma 0.5 px).
 
     **Arguments:**
@@ -159,10 +162,12 @@ def render_ground_truth(scene: SceneLike, width: int | None = None, height: int 
                 image = read_exr(path)
                 if image.shape == (h, w, 3):
                     return np.asarray(image, np.float32)
-                _log.info("cache file %s has shape %s, expected %s: re-rendering", path, image.shape, (h, w, 3))
+                _log.info("cache file %s has shape %s, expected %s: re-rendering", path,
+                          image.shape, (h, w, 3))
             except ExrError as exc:
                 _log.info("unreadable cache file, re-rendering: %s", exc)
-    image = render(fn, w, h, t, samples=int(samples), sigma=SIGMA_PX, seed=seed, block_rows=block_rows)
+    image = render(fn, w, h, t, samples=int(samples), sigma=SIGMA_PX, seed=seed,
+                   block_rows=block_rows)
     if path is not None:
         write_exr(path, image, header={
             "smoothjax_scene": name or default_name, "smoothjax_samples": int(samples),

@@ -76,7 +76,8 @@ def environment() -> dict[str, str]:
     """
     dev = jax.devices()[0]
     return {
-        "device": f"{dev.platform}: {dev.device_kind} x{len(jax.devices())} ({os.cpu_count()} cpus)",
+        "device": (f"{dev.platform}: {dev.device_kind} x{len(jax.devices())} "
+                   f"({os.cpu_count()} cpus)"),
         "jax_version": jax.__version__,
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "host": platform.node(),

@@ -75,7 +75,8 @@ def _timing(args) -> int:
         row = dict(scene=name, no_aa=plain.as_dict(), msaa8=msaa.as_dict(), ground_truth_s=gt_s,
                    ground_truth_cpu_per_wall=gt_cpu, samples=args.samples)
         rows.append(row)
-        print(f"| {name} | {plain.median_ms:.1f} [{1e3 * plain.min_s:.1f}, {1e3 * plain.max_s:.1f}], "
+        print(f"| {name} | {plain.median_ms:.1f} "
+              f"[{1e3 * plain.min_s:.1f}, {1e3 * plain.max_s:.1f}], "
               f"{plain.cpu_per_wall:.2f} | {msaa.median_ms:.1f} ({msaa.ratio:.1f}x) | "
               f"{gt_s:.1f} ({gt_cpu:.2f}) | {'yes' if gt_s < 60 else 'no'} |", flush=True)
     if args.json:

@@ -238,7 +238,8 @@ def filtered_gabor(x_mean: Any, x_var: Any, y_mean: Any, y_var: Any, K: float = 
     sig_g = a * a / two_pi
     sfg_x = (a * a) / (four_pi2 * tx * (a * a) + two_pi)
     sfg_y = (a * a) / (four_pi2 * ty * (a * a) + two_pi)
-    # 1 / sigma_x = 1 / (sigma_G + 1 / (4 pi^2 tx)) = 4 pi^2 tx / (1 + 4 pi^2 tx sigma_G): 0 at tx = 0.
+    # 1 / sigma_x = 1 / (sigma_G + 1 / (4 pi^2 tx)) = 4 pi^2 tx / (1 + 4 pi^2 tx sigma_G):
+    # 0 at tx = 0.
     inv_sx = four_pi2 * tx / (1.0 + four_pi2 * tx * sig_g)
     inv_sy = four_pi2 * ty / (1.0 + four_pi2 * ty * sig_g)
     mgx = F0 * math.cos(omega0)
@@ -296,7 +297,7 @@ def make_gabor_noise(K: float = 1.0, a: float = 0.05, F0: float = 0.05, omega0: 
 gabor_noise = make_gabor_noise(**BRICKS_PARAMS)
 
 
-# -- a literal scalar implementation, for tests ------------------------------------------------------
+# -- a literal scalar implementation, for tests ----------------------------------------------------
 
 
 def _f32(v: float) -> float:
@@ -375,7 +376,8 @@ def poisson_counts(n_imp: int = 64, period: int = 256) -> np.ndarray:
         act = g < t
         s2 = (s * LCG_MULTIPLIER) & _MASK32
         s = np.where(act, s2, s)
-        t = np.where(act, (t * (s2.astype(np.float32) * np.float32(2.0**-32))).astype(np.float32), t)
+        t = np.where(act, (t * (s2.astype(np.float32) * np.float32(2.0**-32))).astype(np.float32),
+                     t)
         count += act
     return count
 

@@ -97,7 +97,8 @@ def _make_fn(shader: str, parallax: str, width: int) -> SceneFn:
         if grey:
             c = jnp.broadcast_to(jnp.asarray(out, dtype), shape)
             return (c, c, c)
-        return tuple(jnp.broadcast_to(jnp.asarray(c, dtype), shape) for c in out)  # type: ignore[return-value]
+        return tuple(  # type: ignore[return-value]
+            jnp.broadcast_to(jnp.asarray(c, dtype), shape) for c in out)
 
     fn.__name__ = scene_name(shader, parallax)
     fn.__qualname__ = fn.__name__

@@ -52,7 +52,8 @@ def _add(a: Any, b: Any) -> Any:
 
 def _lerp(c1: Vec3, c2: Vec3, w: Any, one_minus_w: Any) -> Color:
     """c1 w + c2 (1 - w) for constant colours c1, c2."""
-    return tuple(_add(_cmul(a, w), _cmul(b, one_minus_w)) for a, b in zip(c1, c2))  # type: ignore[return-value]
+    return tuple(  # type: ignore[return-value]
+        _add(_cmul(a, w), _cmul(b, one_minus_w)) for a, b in zip(c1, c2))
 
 
 def _select(cond: Any, a: Color, b: Color, dtype: Any) -> Color:

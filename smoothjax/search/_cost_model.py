@@ -82,7 +82,8 @@ def _source_fingerprint() -> str:
     """This smoothjax's fingerprint: a cached timing is only valid for the code that was timed
     (a change to any rule changes the compiled programs)."""
     root = pathlib.Path(__file__).resolve().parent.parent
-    return source_fingerprint({p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*.py")})
+    return source_fingerprint({p.relative_to(root).as_posix(): p.read_bytes()
+                               for p in root.rglob("*.py")})
 
 
 def _code_flags() -> str:
@@ -174,7 +175,8 @@ class StaticTimer:
         """The static program of `genome` on the timing input (cached; timed if not)."""
         return self._timed(genome, self.program(genome))
 
-    def seconds_many(self, genomes: Sequence[np.ndarray], threads: int = COMPILE_THREADS) -> list[float]:
+    def seconds_many(self, genomes: Sequence[np.ndarray],
+                     threads: int = COMPILE_THREADS) -> list[float]:
         """`seconds` of every genome. The programs not timed yet are compiled `threads` at a
         time (each one's warm-up call, in a thread pool) and then timed one after another, so
         that no timing overlaps a compilation.
@@ -237,7 +239,8 @@ class StaticTimer:
             self._programs.move_to_end(key)
             return self._programs[key]
         policy = Policy.from_genome(self.nodes, np.asarray(genome, np.int32), rho=self.rho)
-        smoothed = _api.smooth(self.fun, self.sigma, argnums=self.argnums, policy=policy, key=self.key)
+        smoothed = _api.smooth(self.fun, self.sigma, argnums=self.argnums, policy=policy,
+                               key=self.key)
         self._programs[key] = smoothed
         if len(self._programs) > KEPT_PROGRAMS:
             self._programs.popitem(last=False)
@@ -495,7 +498,8 @@ class CostModel:
         return self.seconds(genomes) / self.plain_seconds
 
     @classmethod
-    def calibrate(cls, costs: NodeCosts, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> "CostModel":
+    def calibrate(cls, costs: NodeCosts, timer: StaticTimer,
+                  genomes: Sequence[np.ndarray]) -> "CostModel":
         """Time `genomes` for real and `fit` the model to those times."""
         plain = timer.plain_seconds()
         return cls.fit(costs, plain, genomes, timer.seconds_many(genomes))
@@ -521,7 +525,8 @@ class CostModel:
                              f"weightings are {[*RESIDUAL_WEIGHTINGS, AVERAGED]}")
         seconds = [float(x) for x in seconds]
         ops = costs.of(np.stack(genomes))
-        slope, intercept = np.polyfit(ops, seconds, 1) if len(genomes) > 1 else (seconds[0] / ops[0], 0.0)
+        slope, intercept = (np.polyfit(ops, seconds, 1) if len(genomes) > 1
+                            else (seconds[0] / ops[0], 0.0))
         if slope <= 0:  # degenerate calibration: a proportional model through the mean
             slope, intercept = float(np.mean(seconds) / np.mean(ops)), 0.0
         family_intercept, family_slopes, boundary_slopes, lin_slope, loop_slope = (

@@ -122,7 +122,8 @@ class PopulationEvaluator:
             chunk = jnp.asarray(np.repeat(np.asarray(genome, np.int32)[None], self.chunk, 0))
             pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="smoothjax-compile")
             self._compiling = pool.submit(
-                lambda: jax.block_until_ready(self._fn(chunk, self.rho, self.train_args, self.target)))
+                lambda: jax.block_until_ready(
+                    self._fn(chunk, self.rho, self.train_args, self.target)))
             pool.shutdown(wait=False)  # the thread ends with its one task
         return self._compiling
 
@@ -168,7 +169,8 @@ def sampled_ground_truth(
         for sub, i in zip(keys, smoothed):
             z = jax.random.normal(sub, jnp.shape(leaves[i]), jnp.result_type(leaves[i]))
             jittered[i] = leaves[i] + jnp.asarray(prep.sigmas[i], z.dtype) * z
-        return jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.float32), prep.flat_fun(*jittered))
+        return jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.float32),
+                                      prep.flat_fun(*jittered))
 
     @jax.jit
     def run():

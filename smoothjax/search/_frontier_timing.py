@@ -135,7 +135,8 @@ def _predict_untimed(model, genomes, seconds, measured, neighbours: int) -> None
 
 
 def with_known_times(genomes: np.ndarray, seconds: np.ndarray,
-                     known: tuple[Sequence[np.ndarray], Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
+                     known: tuple[Sequence[np.ndarray], Sequence[float]],
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """`seconds` with the candidates among `known` genomes given their known times, and which
     candidates those are."""
     seconds, measured = np.array(seconds, np.float64), np.zeros(len(genomes), bool)

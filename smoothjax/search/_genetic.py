@@ -11,7 +11,14 @@ from typing import Sequence
 
 import numpy as np
 
-from .._policy import CORRELATIONS, FAMILIES, SAMPLE_COUNTS, correlation_index, count_index, family_index
+from .._policy import (
+    CORRELATIONS,
+    FAMILIES,
+    SAMPLE_COUNTS,
+    correlation_index,
+    count_index,
+    family_index,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +69,8 @@ class GeneticConfig:
         return dataclasses.asdict(self)
 
 
-def uniform_genome(num_nodes: int, family: str, n: int = 8, correlation: str = "zero") -> np.ndarray:
+def uniform_genome(num_nodes: int, family: str, n: int = 8,
+                   correlation: str = "zero") -> np.ndarray:
     """The genome giving every node the same gene: (family, correlation mode, sample count),
     stored as indices into `FAMILIES`, `CORRELATIONS` and `SAMPLE_COUNTS`.
 
@@ -82,7 +90,8 @@ def uniform_genome(num_nodes: int, family: str, n: int = 8, correlation: str = "
     return np.tile(np.asarray(row, np.int32), (num_nodes, 1))
 
 
-def initial_guesses(num_nodes: int, config: GeneticConfig) -> tuple[list[np.ndarray], list[str], list[int]]:
+def initial_guesses(num_nodes: int, config: GeneticConfig,
+                    ) -> tuple[list[np.ndarray], list[str], list[int]]:
     """Each allowed family on every node, and MSAA (Monte Carlo everywhere) with 2 to 32 samples.
 
     Returns (genomes, labels, weights).
@@ -176,7 +185,8 @@ class Operators:
     def random_gene(self, node: int, rng: np.random.Generator) -> np.ndarray:
         families = self.node_families[node]
         return np.asarray(
-            (rng.choice(families), rng.integers(len(CORRELATIONS)), rng.integers(len(SAMPLE_COUNTS))),
+            (rng.choice(families), rng.integers(len(CORRELATIONS)),
+             rng.integers(len(SAMPLE_COUNTS))),
             np.int32,
         )
 
@@ -232,7 +242,8 @@ def initial_population(ops: Operators, rng: np.random.Generator, seen: set) -> l
     for g in population:
         seen.add(genome_key(g))
     while len(population) < size:
-        population.append(_unseen(lambda: ops.crossover(ops.random_guess(rng), ops.random_guess(rng), rng), ops, seen))
+        population.append(_unseen(
+            lambda: ops.crossover(ops.random_guess(rng), ops.random_guess(rng), rng), ops, seen))
     return population
 
 
@@ -252,7 +263,8 @@ def next_generation(population: list[np.ndarray], ranks: np.ndarray, ops: Operat
     for _ in range(n_cross):
         children.append(_unseen(lambda: ops.crossover(pick(), pick(), rng), ops, seen))
     for _ in range(n_cross):
-        children.append(_unseen(lambda: ops.crossover(pick(), ops.random_guess(rng), rng), ops, seen))
+        children.append(_unseen(lambda: ops.crossover(pick(), ops.random_guess(rng), rng), ops,
+                                seen))
     while len(children) < size:
         children.append(_unseen(lambda: ops.mutate(pick(), rng), ops, seen))
     return children

@@ -14,7 +14,8 @@ def _clean(values: Sequence[float]) -> np.ndarray:
     return np.where(np.isfinite(arr), arr, NAN_ERROR)
 
 
-def frontier_indices(times: Sequence[float], errors: Sequence[float], step: float = 0.0) -> list[int]:
+def frontier_indices(times: Sequence[float], errors: Sequence[float],
+                     step: float = 0.0) -> list[int]:
     """Indices of the Pareto frontier: sort by (time, error) and keep each point whose error is
     strictly lower than that of the last point kept (NaN and inf count as 1e100).
 
@@ -44,7 +45,8 @@ def frontier_indices(times: Sequence[float], errors: Sequence[float], step: floa
     return kept
 
 
-def pareto_ranks(times: Sequence[float], errors: Sequence[float], rng: np.random.Generator) -> np.ndarray:
+def pareto_ranks(times: Sequence[float], errors: Sequence[float],
+                 rng: np.random.Generator) -> np.ndarray:
     """Rank 0 for the frontier, 1 for the frontier of the rest, and so on (fronts peeled in
     turn), plus a random fraction in [0, 1) that breaks ties at random.
 
@@ -65,7 +67,8 @@ def pareto_ranks(times: Sequence[float], errors: Sequence[float], rng: np.random
     return ranks + rng.random(len(t))
 
 
-def dominates(front_a: Sequence[tuple[float, float]], front_b: Sequence[tuple[float, float]]) -> bool:
+def dominates(front_a: Sequence[tuple[float, float]],
+              front_b: Sequence[tuple[float, float]]) -> bool:
     """True if every point of `front_b` is weakly dominated by some point of `front_a` (at most
     its time and at most its error).
 

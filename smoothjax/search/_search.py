@@ -200,7 +200,8 @@ def prepare(
     if calibrate_rho and "constant" in CORRELATIONS:
         subset = tuple(_head(a, 512) for a in train_args)
         base = Policy.from_genome(nodes, np.zeros((len(nodes), 3), np.int32))
-        rho = np.asarray(_api.calibrate(fun, base, *subset, sigma=sigma, argnums=argnums, key=key).rho)
+        rho = np.asarray(_api.calibrate(fun, base, *subset, sigma=sigma, argnums=argnums,
+                                        key=key).rho)
     evaluator = PopulationEvaluator(
         fun, sigma, argnums, train_args, target, nodes, rho=rho, families=families, loss=loss,
         key=key, devices=devices,
@@ -303,7 +304,8 @@ class SearchResult:
 
 
 def _config_hash(setup: Setup, config: GeneticConfig) -> str:
-    text = json.dumps({"config": config.as_dict(), "program": _api.fingerprint(setup.nodes)}, sort_keys=True)
+    text = json.dumps({"config": config.as_dict(), "program": _api.fingerprint(setup.nodes)},
+                      sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -357,7 +359,8 @@ def run(
         ```
     """
     config = config or GeneticConfig()
-    config = dataclasses.replace(config, families=tuple(f for f in config.families if f in setup.families))
+    config = dataclasses.replace(config, families=tuple(f for f in config.families
+                                                        if f in setup.families))
     start = time.perf_counter()
     ops = Operators(setup.nodes, config)
     state = _resume(checkpoint, setup, config)
@@ -381,7 +384,8 @@ def run(
         state["genomes"].extend(population)
         state["errors"].extend(errors.tolist())
         state["labels"].extend(_labels(population, ops, r, g))
-        if config.bred_calibration and (r, g) == (0, min(config.calibration_generation, config.generations - 1)):
+        if config.bred_calibration and (r, g) == (0, min(config.calibration_generation,
+                                                         config.generations - 1)):
             t0 = time.perf_counter()
             state["bred"] = _time_bred(setup, state["genomes"], config)
             model = _bred_model(setup, state["bred"])
@@ -414,7 +418,8 @@ def run(
     validation = None
     if validate:  # the model that guided the search, against real timings of other programs
         pool = _not_fitted(model, genomes)
-        picks = np.random.default_rng(config.seed + 1000).choice(pool, size=min(validate, len(pool)), replace=False)
+        picks = np.random.default_rng(config.seed + 1000).choice(
+            pool, size=min(validate, len(pool)), replace=False)
         validation = model.validate(setup.timer, [genomes[i] for i in picks])
     validation_end = time.perf_counter()
     frontier, rounds = _final_frontier(setup, model, genomes, errors, labels, retime, validation,
@@ -423,7 +428,8 @@ def run(
     phases = {"genetic": genetic_end - start - calibration_s, "calibration": calibration_s,
               "validation": validation_end - genetic_end, "retime": end - validation_end,
               "timed": setup.timer.measured - timed_before,
-              "warmup": setup.timer.warmup_s - warmup_before, "runs": setup.timer.runs_s - runs_before}
+              "warmup": setup.timer.warmup_s - warmup_before,
+              "runs": setup.timer.runs_s - runs_before}
     return SearchResult(
         frontier=frontier,
         genomes=genomes,
@@ -451,7 +457,8 @@ def _time_bred(setup: Setup, genomes: Sequence[np.ndarray], config: GeneticConfi
         distinct.setdefault(genome_key(genomes[i]), np.asarray(genomes[i]))
     pool = list(distinct.values())
     count = min(config.bred_calibration, len(pool))
-    picks = [pool[i] for i in np.random.default_rng(config.seed + 2000).choice(len(pool), count, replace=False)]
+    picks = [pool[i] for i in
+             np.random.default_rng(config.seed + 2000).choice(len(pool), count, replace=False)]
     return picks, setup.timer.seconds_many(picks)
 
 
@@ -574,7 +581,8 @@ def _save(path, setup: Setup, config: GeneticConfig, state: dict) -> None:
     arrays = {
         "genomes": np.asarray(state["genomes"], np.int32).reshape(-1, n, 3),
         "errors": np.asarray(state["errors"], np.float64),
-        "population": np.asarray(state["population"] if state["population"] is not None else np.zeros((0, n, 3)), np.int32),
+        "population": np.asarray(state["population"] if state["population"] is not None
+                                 else np.zeros((0, n, 3)), np.int32),
         "bred_genomes": np.asarray(state["bred"][0], np.int32).reshape(-1, n, 3),
         "bred_seconds": np.asarray(state["bred"][1], np.float64),
     }
