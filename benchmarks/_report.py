@@ -7,6 +7,8 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
+from smoothjax.search import spearman_interval
+
 from ._compare import dominates
 from ._paper import PAPER_RESULTS, paper_ratios
 from ._provenance import same_run
@@ -60,11 +62,28 @@ def _flag(value: float, extrapolated: bool) -> str:
     return f"{'>' if extrapolated else ''}{value:.1f}x" if math.isfinite(value) else "n/a"
 
 
+#: The coverage of the cost model's Spearman intervals in the report.
+SPEARMAN_LEVEL = 0.9
+
+
+def _spearman_bounds(cost_model: dict[str, Any]) -> tuple[float, float] | None:
+    """The interval of a record's validation Spearman (none under 4 programs)."""
+    if cost_model["count"] < 4:
+        return None
+    return spearman_interval(cost_model["spearman"], cost_model["count"], SPEARMAN_LEVEL)
+
+
+def _spearman_cell(cost_model: dict[str, Any]) -> str:
+    bounds = _spearman_bounds(cost_model)
+    interval = f" ({bounds[0]:.2f}-{bounds[1]:.2f})" if bounds else ""
+    return f"{cost_model['spearman']:.2f}{interval}"
+
+
 def scene_row(r: dict[str, Any]) -> str:
     c, ch = r["comparison"], r["chosen"]
     o, d, m = ch["ours"], ch["dorn"], ch["msaa"]
     cm = r["search"].get("cost_model") or {}
-    spear = f"{cm['spearman']:.2f}" if cm else "-"
+    spear = _spearman_cell(cm) if cm else "-"
     return (
         f"| {r['scene']} | {r['nodes']} | {r['no_aa']['error']:.3f} | "
         f"{_fmt_t(o['relative_time'])} {o['error']:.3f} | {_fmt_t(d['relative_time'])} {d['error']:.3f} | "
@@ -174,8 +193,9 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
     timed = [r for r in records if not r["search"].get("resumed")]
     quick = sum(_search_seconds(r, False) <= 600 for r in timed)
     checked = sum(_search_seconds(r) <= 600 for r in timed)
-    validated = [r["search"]["cost_model"]["spearman"] for r in records if r["search"].get("cost_model")]
-    ranked = sum(x >= 0.9 for x in validated)
+    validated = [r["search"]["cost_model"] for r in records if r["search"].get("cost_model")]
+    ranked = sum(cm["spearman"] >= 0.9 for cm in validated)
+    below = sum(bounds[1] < 0.9 for bounds in map(_spearman_bounds, validated) if bounds)
     return [
         f"| **summary ({n} scenes)** | | | | | | geo-mean {_geomean(ratios):.2f} ({_geomean(best):.2f}) "
         f"| geo-mean {_geomean(times):.1f}x | {dom}/{n} | | |",
@@ -191,7 +211,9 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
         f"within 10 minutes: **{quick}/{len(timed)}** scenes timed end to end, and "
         f"**{checked}/{len(timed)}** with the cost model's validation too; the "
         f"cost model's rank correlation with measured times at least 0.9 (the aim): "
-        f"**{ranked}/{len(validated)}** scenes.",
+        f"**{ranked}/{len(validated)}** scenes, and its {SPEARMAN_LEVEL:.0%} interval (in "
+        f"brackets in the table: Fisher's z with Bonett and Wright's variance, over the scene's "
+        f"validation programs) wholly below 0.9 on **{below}/{len(validated)}**.",
     ]
 
 
@@ -308,7 +330,7 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "samples with error ~ 1/sqrt(time)). Search time: preparation (nodes, correlations, evaluator, the cost model's calibration timings), the genetic search and the real timing of its frontier, and in brackets with the timing of the random programs that validate the cost model too ('resumed': the search went on from an earlier process's checkpoint, so its time was not measured end to end).",
         "",
         "| scene | nodes | no AA L2 | ours (time, L2) | Dorn (time, L2) | MSAA (n, time, L2) | "
-        "ours / MSAA error | MSAA time / ours | dominates Dorn | search | cost-model Spearman |",
+        "ours / MSAA error | MSAA time / ours | dominates Dorn | search | cost-model Spearman (90% interval) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines += [scene_row(r) for r in records]

@@ -26,6 +26,7 @@ from smoothjax.search import (
     run,
     shares,
     spearman,
+    spearman_interval,
 )
 from smoothjax.search._genetic import Operators, genome_key, initial_population, next_generation, uniform_genome
 
@@ -72,6 +73,36 @@ def test_spearman_matches_scipy():
     b = a + rng.normal(size=50) * 0.5
     b[:5] = b[5]  # ties
     assert spearman(a, b) == pytest.approx(stats.spearmanr(a, b).statistic, abs=1e-12)
+
+
+@pytest.mark.parametrize("rank_correlation, count, level", [(0.9, 30, 0.9), (0.5, 30, 0.9),
+                                                             (0.9, 100, 0.8)])
+def test_spearman_interval_covers_the_population_correlation(rank_correlation, count, level):
+    """Coverage against bivariate normal samples, whose population Spearman correlation is
+    (6 / pi) asin(r / 2) for Pearson's r: 2000 draws, so the Monte Carlo sd of the coverage is
+    under 0.01 and 0.025 is 2.5 to 4 of them."""
+    pearson = 2 * np.sin(np.pi * rank_correlation / 6)
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(2000):
+        x = rng.standard_normal(count)
+        y = pearson * x + np.sqrt(1 - pearson**2) * rng.standard_normal(count)
+        low, high = spearman_interval(spearman(x, y), count, level)
+        assert -1 < low < high < 1
+        hits += low <= rank_correlation <= high
+    assert hits / 2000 == pytest.approx(level, abs=0.025)
+
+
+@pytest.mark.parametrize("rho, count, level", [(0.9, 3, 0.9), (1.2, 30, 0.9), (0.9, 30, 1.0)])
+def test_spearman_interval_rejects_what_it_cannot_bound(rho, count, level):
+    with pytest.raises(ValueError, match="count >= 4, rho in \\[-1, 1\\] and level"):
+        spearman_interval(rho, count, level)
+
+
+def test_spearman_interval_of_a_perfect_ranking_is_a_point():
+    assert spearman_interval(1.0, 30) == (1.0, 1.0)
+    low, high = spearman_interval(0.88, 30)
+    assert (round(low, 3), round(high, 3)) == (0.763, 0.941)  # the docstring's example
 
 
 @pytest.fixture(scope="module")
@@ -233,6 +264,8 @@ def test_cost_model_ranks_real_timings(setup, reference):
     picks = np.random.default_rng(0).choice(len(reference.genomes), size=6, replace=False)
     check = setup.cost_model.validate(setup.timer, [reference.genomes[i] for i in picks])
     assert check["count"] == 6 and -1.0 <= check["spearman"] <= 1.0
+    low, high = check["spearman_interval"]
+    assert low <= check["spearman"] <= high
     assert all(s > 0 for s in check["measured_s"])
     # The fitted line is increasing in priced operations.
     assert setup.cost_model.slope > 0

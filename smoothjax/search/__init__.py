@@ -4,11 +4,12 @@
 - `prepare` / `run`: the same in two steps (a `Setup` can serve several runs, e.g. a restricted
   Dorn-only baseline through `Setup.with_families`).
 - `GeneticConfig`: population, generations, restarts and operator probabilities.
-- `frontier_indices`, `pareto_ranks`, `shares`, `spearman`, `clipped_rmse`, `rmse`.
+- `frontier_indices`, `pareto_ranks`, `shares`, `spearman`, `spearman_interval`, `clipped_rmse`,
+  `rmse`.
 """
 
 from .._losses import clipped_rmse, rmse
-from ._cost_model import CostModel, StaticTimer, spearman
+from ._cost_model import CostModel, StaticTimer, spearman, spearman_interval
 from ._evaluate import PopulationEvaluator, sampled_ground_truth
 from ._genetic import GeneticConfig, initial_guesses, uniform_genome
 from ._pareto import dominates, error_at_time, frontier_indices, pareto_ranks, time_at_error
@@ -27,5 +28,6 @@ __all__ = [
     "CostModel", "FrontierPoint", "GeneticConfig", "PopulationEvaluator", "SearchInterrupted",
     "SearchResult", "Setup", "StaticTimer", "clipped_rmse", "dominates", "error_at_time",
     "frontier_indices", "initial_guesses", "pareto_ranks", "prepare", "rmse", "run",
-    "sampled_ground_truth", "search", "shares", "spearman", "time_at_error", "uniform_genome",
+    "sampled_ground_truth", "search", "shares", "spearman", "spearman_interval", "time_at_error",
+    "uniform_genome",
 ]

@@ -15,8 +15,10 @@ import dataclasses
 import functools
 import hashlib
 import json
+import math
 import os
 import pathlib
+import statistics
 import time
 from typing import Any, Callable, Sequence
 
@@ -66,6 +68,37 @@ def spearman(a: Sequence[float], b: Sequence[float]) -> float:
     ra, rb = ra - ra.mean(), rb - rb.mean()
     den = np.sqrt((ra * ra).sum() * (rb * rb).sum())
     return float((ra * rb).sum() / den) if den > 0 else 0.0
+
+
+def spearman_interval(rho: float, count: int, level: float = 0.9) -> tuple[float, float]:
+    """A confidence interval for a Spearman rank correlation of `count` pairs: Fisher's z with
+    Bonett and Wright's (2000) variance for Spearman, (1 + rho^2 / 2) / (count - 3).
+
+    With the cost model's 30 validation programs a measured 0.88 gives (0.76, 0.94) at 90%:
+    which side of 0.9 one scene's model lies is often not settled by its validation.
+
+    **Arguments:**
+
+    - `rho`: the measured rank correlation, in [-1, 1].
+    - `count`: the number of pairs it was measured on (at least 4).
+    - `level`: the interval's two-sided coverage, in (0, 1).
+
+    **Returns:** the lower and upper ends.
+
+    !!! Example
+        ```python
+        spearman_interval(0.88, 30)  # (0.763..., 0.941...)
+        ```
+    """
+    if count < 4 or not -1 <= rho <= 1 or not 0 < level < 1:
+        raise ValueError(f"spearman_interval needs count >= 4, rho in [-1, 1] and level in "
+                         f"(0, 1); got count={count}, rho={rho}, level={level}")
+    if abs(rho) == 1:
+        return float(rho), float(rho)
+    half = (statistics.NormalDist().inv_cdf(0.5 + level / 2)
+            * math.sqrt((1 + rho * rho / 2) / (count - 3)))
+    z = math.atanh(rho)
+    return math.tanh(z - half), math.tanh(z + half)
 
 
 def source_fingerprint(files: dict[str, bytes]) -> str:
@@ -538,14 +571,16 @@ class CostModel:
                         self.boundary_cap)
 
     def validate(self, timer: StaticTimer, genomes: Sequence[np.ndarray]) -> dict[str, Any]:
-        """Real timings of `genomes` against the predictions: Spearman's rank correlation and
-        the median relative error."""
+        """Real timings of `genomes` against the predictions: Spearman's rank correlation (with
+        its 90% `spearman_interval`, for 4 or more genomes) and the median relative error."""
         measured = np.asarray(timer.seconds_many(genomes))
         predicted = self.seconds(np.stack(genomes))
+        rho = spearman(predicted, measured)
         return {
             "count": len(genomes),
             "weighting": self.weighting,
-            "spearman": spearman(predicted, measured),
+            "spearman": rho,
+            "spearman_interval": spearman_interval(rho, len(genomes)) if len(genomes) > 3 else None,
             "median_relative_error": float(np.median(np.abs(predicted - measured) / measured)),
             "measured_s": measured.tolist(),
             "predicted_s": predicted.tolist(),
