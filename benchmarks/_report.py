@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
-from smoothjax.search import spearman_interval
+from smoothjax.search import error_at_time, spearman_interval
 
 from ._compare import dominates
 from ._paper import PAPER_RESULTS, paper_ratios
@@ -217,6 +217,41 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
     ]
 
 
+#: Ratios within this of 1 count as level with MSAA in `_msaa_count_lines` (an MSAA-like program
+#: on our frontier is often the MSAA render itself, ratio exactly 1).
+LEVEL_WITH_MSAA = 0.01
+
+
+def _msaa_count_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Our frontier's lowest error within each MSAA count's time over that count's error."""
+    counts = sorted({_count(m) for r in records for m in r["msaa"]})
+    lines = ["| scene | " + " | ".join(f"msaa{n}" for n in counts) + " |",
+             "|---|" + "---|" * len(counts)]
+    ratios = {r["scene"]: {_count(m): _ours_over_msaa_at(r, m) for m in r["msaa"]}
+              for r in records}
+    for scene, by_count in ratios.items():
+        cells = [f"{by_count[n]:.2f}" if n in by_count else "-" for n in counts]
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    every = [x for by_count in ratios.values() for x in by_count.values()]
+    below = sum(x < 1 - LEVEL_WITH_MSAA for x in every)
+    above = sum(x > 1 + LEVEL_WITH_MSAA for x in every)
+    somewhere = sum(min(by_count.values()) < 1 - LEVEL_WITH_MSAA for by_count in ratios.values())
+    lines += ["", f"Of the {len(every)} (scene, count) pairs our frontier is more accurate than "
+              f"MSAA within MSAA's time on **{below}**, level (within {LEVEL_WITH_MSAA:.0%}) on "
+              f"{len(every) - below - above} and less accurate on **{above}**; more accurate at "
+              f"some count on **{somewhere}/{len(records)}** scenes."]
+    return lines
+
+
+def _count(msaa_variant: dict[str, Any]) -> int:
+    return int(msaa_variant["label"].removeprefix("msaa"))
+
+
+def _ours_over_msaa_at(r: dict[str, Any], msaa_variant: dict[str, Any]) -> float:
+    """Our frontier's lowest error within the MSAA variant's time over its error."""
+    return error_at_time(_points(r, "ours"), msaa_variant["relative_time"]) / msaa_variant["error"]
+
+
 def _paper_table(records: list[dict[str, Any]]) -> list[str]:
     lines = [
         "| scene | paper: ours / MSAA error | ours here | paper: ours / Dorn error | ours here | "
@@ -340,6 +375,13 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
               "from scrambled PDF text; see `benchmarks/_paper.py`), and ours at the shown "
               "variants of this run (paper times are relative to its own no AA).", ""]
     lines += _paper_table(records)
+    lines += ["", "## Ours against MSAA at each sample count", "",
+              "Our frontier's lowest error within the time of each MSAA count, over that count's "
+              "error (below 1: ours is more accurate at MSAA's time; above 1: no program on our "
+              "frontier is as accurate within that time, where the search's MSAA-like "
+              "individuals were dominated on its training points, or timed slower there than "
+              "the MSAA render is here).", ""]
+    lines += _msaa_count_lines(records)
     lines += ["", "## Families on our frontiers (the paper's Table 2)", ""] + _shares(records)
     lines += ["", "## Dorn-only points our frontier does not dominate", ""] + _undominated_lines(records)
     lines += ["", "## Variance adjustment (D10) and denoised variants (D11)", ""]

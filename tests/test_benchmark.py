@@ -42,6 +42,7 @@ def test_outputs_and_record(smoke):
     assert record["search"]["cost_model"]["count"] == 3
     report = (out / "report.md").read_text()
     assert "| checkerboard |" in report and "cost-model Spearman" in report
+    assert "## Ours against MSAA at each sample count" in report
     assert f"{record['chosen']['ours']['error']:.3f}" in report
     assert "python -m benchmarks.run --budget smoke" in report
     assert f"at commit {record['made']['commit']}" in report
@@ -306,6 +307,27 @@ def test_error_ratio_at_equal_time_compares_best_errors_within_each_time(old, ne
     from benchmarks.compare_runs import error_ratio_at_equal_time
 
     assert error_ratio_at_equal_time(old, new) == pytest.approx(expected)
+
+
+def test_msaa_counts_table_compares_our_best_error_within_each_counts_time():
+    from benchmarks._report import _msaa_count_lines
+
+    def variant(label, time, error):
+        return {"label": label, "relative_time": time, "error": error}
+
+    msaa = [variant("msaa2", 2.0, 0.1), variant("msaa4", 3.0, 0.05), variant("msaa8", 5.0, 0.03)]
+    records = [
+        # ours at 1x 0.2 and 3x 0.05: nothing as good within msaa2's 2x (0.2 / 0.1), msaa4
+        # itself at 3x (level), 0.05 the best within msaa8's 5x (0.05 / 0.03)
+        {"scene": "a", "msaa": msaa, "ours": [variant("x", 1.0, 0.2), variant("y", 3.0, 0.05)]},
+        {"scene": "b", "msaa": msaa[:2], "ours": [variant("z", 1.5, 0.025)]},  # no msaa8 here
+    ]
+    lines = _msaa_count_lines(records)
+    assert lines[0] == "| scene | msaa2 | msaa4 | msaa8 |"
+    assert lines[2:4] == ["| a | 2.00 | 1.00 | 1.67 |", "| b | 0.25 | 0.50 | - |"]
+    assert lines[-1] == ("Of the 5 (scene, count) pairs our frontier is more accurate than MSAA "
+                         "within MSAA's time on **2**, level (within 1%) on 1 and less accurate "
+                         "on **2**; more accurate at some count on **1/2** scenes.")
 
 
 def test_cpu_steal_is_the_steal_columns_share_of_the_cpu_time_between_two_reads(monkeypatch):
