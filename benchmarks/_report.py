@@ -235,11 +235,15 @@ def _msaa_count_lines(records: list[dict[str, Any]]) -> list[str]:
     every = [x for by_count in ratios.values() for x in by_count.values()]
     below = sum(x < 1 - LEVEL_WITH_MSAA for x in every)
     above = sum(x > 1 + LEVEL_WITH_MSAA for x in every)
+    slack = sum(_ours_over_msaa_at(r, m) > 1 + LEVEL_WITH_MSAA
+                and _ours_over_msaa_at(r, m, TIE_TIME) <= 1 + LEVEL_WITH_MSAA
+                for r in records for m in r["msaa"])
     somewhere = sum(min(by_count.values()) < 1 - LEVEL_WITH_MSAA for by_count in ratios.values())
     lines += ["", f"Of the {len(every)} (scene, count) pairs our frontier is more accurate than "
               f"MSAA within MSAA's time on **{below}**, level (within {LEVEL_WITH_MSAA:.0%}) on "
-              f"{len(every) - below - above} and less accurate on **{above}**; more accurate at "
-              f"some count on **{somewhere}/{len(records)}** scenes."]
+              f"{len(every) - below - above} and less accurate on **{above}** ({slack} of them "
+              f"level within {TIE_TIME - 1:.0%} more time, the dominance column's time slack); "
+              f"more accurate at some count on **{somewhere}/{len(records)}** scenes."]
     return lines
 
 
@@ -247,9 +251,12 @@ def _count(msaa_variant: dict[str, Any]) -> int:
     return int(msaa_variant["label"].removeprefix("msaa"))
 
 
-def _ours_over_msaa_at(r: dict[str, Any], msaa_variant: dict[str, Any]) -> float:
-    """Our frontier's lowest error within the MSAA variant's time over its error."""
-    return error_at_time(_points(r, "ours"), msaa_variant["relative_time"]) / msaa_variant["error"]
+def _ours_over_msaa_at(r: dict[str, Any], msaa_variant: dict[str, Any],
+                       time_slack: float = 1.0) -> float:
+    """Our frontier's lowest error within the MSAA variant's time (times the slack) over its
+    error."""
+    time = time_slack * msaa_variant["relative_time"]
+    return error_at_time(_points(r, "ours"), time) / msaa_variant["error"]
 
 
 def _paper_table(records: list[dict[str, Any]]) -> list[str]:

@@ -322,12 +322,14 @@ def test_msaa_counts_table_compares_our_best_error_within_each_counts_time():
         {"scene": "a", "msaa": msaa, "ours": [variant("x", 1.0, 0.2), variant("y", 3.0, 0.05)]},
         {"scene": "b", "msaa": msaa[:2], "ours": [variant("z", 1.5, 0.025)]},  # no msaa8 here
     ]
+    records[0]["ours"].append(variant("w", 5.4, 0.03))  # 8% slower than msaa8: level in slack
     lines = _msaa_count_lines(records)
     assert lines[0] == "| scene | msaa2 | msaa4 | msaa8 |"
     assert lines[2:4] == ["| a | 2.00 | 1.00 | 1.67 |", "| b | 0.25 | 0.50 | - |"]
     assert lines[-1] == ("Of the 5 (scene, count) pairs our frontier is more accurate than MSAA "
                          "within MSAA's time on **2**, level (within 1%) on 1 and less accurate "
-                         "on **2**; more accurate at some count on **1/2** scenes.")
+                         "on **2** (1 of them level within 10% more time, the dominance "
+                         "column's time slack); more accurate at some count on **1/2** scenes.")
 
 
 def test_cpu_steal_is_the_steal_columns_share_of_the_cpu_time_between_two_reads(monkeypatch):
