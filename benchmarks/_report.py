@@ -7,6 +7,8 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
+from smoothjax.search import error_at_time, spearman_interval
+
 from ._compare import dominates
 from ._paper import PAPER_RESULTS, paper_ratios
 from ._provenance import same_run
@@ -61,11 +63,28 @@ def _flag(value: float, extrapolated: bool) -> str:
     return f"{'>' if extrapolated else ''}{value:.1f}x" if math.isfinite(value) else "n/a"
 
 
+#: The coverage of the cost model's Spearman intervals in the report.
+SPEARMAN_LEVEL = 0.9
+
+
+def _spearman_bounds(cost_model: dict[str, Any]) -> tuple[float, float] | None:
+    """The interval of a record's validation Spearman (none under 4 programs)."""
+    if cost_model["count"] < 4:
+        return None
+    return spearman_interval(cost_model["spearman"], cost_model["count"], SPEARMAN_LEVEL)
+
+
+def _spearman_cell(cost_model: dict[str, Any]) -> str:
+    bounds = _spearman_bounds(cost_model)
+    interval = f" ({bounds[0]:.2f}-{bounds[1]:.2f})" if bounds else ""
+    return f"{cost_model['spearman']:.2f}{interval}"
+
+
 def scene_row(r: dict[str, Any]) -> str:
     c, ch = r["comparison"], r["chosen"]
     o, d, m = ch["ours"], ch["dorn"], ch["msaa"]
     cm = r["search"].get("cost_model") or {}
-    spear = f"{cm['spearman']:.2f}" if cm else "-"
+    spear = _spearman_cell(cm) if cm else "-"
     return (
         f"| {r['scene']} | {r['nodes']} | {r['no_aa']['error']:.3f} | "
         f"{_fmt_t(o['relative_time'])} {o['error']:.3f} | "
@@ -178,9 +197,9 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
     timed = [r for r in records if not r["search"].get("resumed")]
     quick = sum(_search_seconds(r, False) <= 600 for r in timed)
     checked = sum(_search_seconds(r) <= 600 for r in timed)
-    validated = [r["search"]["cost_model"]["spearman"] for r in records
-                 if r["search"].get("cost_model")]
-    ranked = sum(x >= 0.9 for x in validated)
+    validated = [r["search"]["cost_model"] for r in records if r["search"].get("cost_model")]
+    ranked = sum(cm["spearman"] >= 0.9 for cm in validated)
+    below = sum(bounds[1] < 0.9 for bounds in map(_spearman_bounds, validated) if bounds)
     return [
         f"| **summary ({n} scenes)** | | | | | | "
         f"geo-mean {_geomean(ratios):.2f} ({_geomean(best):.2f}) "
@@ -197,8 +216,52 @@ def _summary(records: list[dict[str, Any]]) -> list[str]:
         f"within 10 minutes: **{quick}/{len(timed)}** scenes timed end to end, and "
         f"**{checked}/{len(timed)}** with the cost model's validation too; the "
         f"cost model's rank correlation with measured times at least 0.9 (the aim): "
-        f"**{ranked}/{len(validated)}** scenes.",
+        f"**{ranked}/{len(validated)}** scenes, and its {SPEARMAN_LEVEL:.0%} interval (in "
+        f"brackets in the table: Fisher's z with Bonett and Wright's variance, over the scene's "
+        f"validation programs) wholly below 0.9 on **{below}/{len(validated)}**.",
     ]
+
+
+#: Ratios within this of 1 count as level with MSAA in `_msaa_count_lines` (an MSAA-like program
+#: on our frontier is often the MSAA render itself, ratio exactly 1).
+LEVEL_WITH_MSAA = 0.01
+
+
+def _msaa_count_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Our frontier's lowest error within each MSAA count's time over that count's error."""
+    counts = sorted({_count(m) for r in records for m in r["msaa"]})
+    lines = ["| scene | " + " | ".join(f"msaa{n}" for n in counts) + " |",
+             "|---|" + "---|" * len(counts)]
+    ratios = {r["scene"]: {_count(m): _ours_over_msaa_at(r, m) for m in r["msaa"]}
+              for r in records}
+    for scene, by_count in ratios.items():
+        cells = [f"{by_count[n]:.2f}" if n in by_count else "-" for n in counts]
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    every = [x for by_count in ratios.values() for x in by_count.values()]
+    below = sum(x < 1 - LEVEL_WITH_MSAA for x in every)
+    above = sum(x > 1 + LEVEL_WITH_MSAA for x in every)
+    slack = sum(_ours_over_msaa_at(r, m) > 1 + LEVEL_WITH_MSAA
+                and _ours_over_msaa_at(r, m, TIE_TIME) <= 1 + LEVEL_WITH_MSAA
+                for r in records for m in r["msaa"])
+    somewhere = sum(min(by_count.values()) < 1 - LEVEL_WITH_MSAA for by_count in ratios.values())
+    lines += ["", f"Of the {len(every)} (scene, count) pairs our frontier is more accurate than "
+              f"MSAA within MSAA's time on **{below}**, level (within {LEVEL_WITH_MSAA:.0%}) on "
+              f"{len(every) - below - above} and less accurate on **{above}** ({slack} of them "
+              f"level within {TIE_TIME - 1:.0%} more time, the dominance column's time slack); "
+              f"more accurate at some count on **{somewhere}/{len(records)}** scenes."]
+    return lines
+
+
+def _count(msaa_variant: dict[str, Any]) -> int:
+    return int(msaa_variant["label"].removeprefix("msaa"))
+
+
+def _ours_over_msaa_at(r: dict[str, Any], msaa_variant: dict[str, Any],
+                       time_slack: float = 1.0) -> float:
+    """Our frontier's lowest error within the MSAA variant's time (times the slack) over its
+    error."""
+    time = time_slack * msaa_variant["relative_time"]
+    return error_at_time(_points(r, "ours"), time) / msaa_variant["error"]
 
 
 def _paper_table(records: list[dict[str, Any]]) -> list[str]:
@@ -326,7 +389,8 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
         "its time was not measured end to end).",
         "",
         "| scene | nodes | no AA L2 | ours (time, L2) | Dorn (time, L2) | MSAA (n, time, L2) | "
-        "ours / MSAA error | MSAA time / ours | dominates Dorn | search | cost-model Spearman |",
+        "ours / MSAA error | MSAA time / ours | dominates Dorn | search | "
+        "cost-model Spearman (90% interval) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines += [scene_row(r) for r in records]
@@ -336,6 +400,13 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
               "from scrambled PDF text; see `benchmarks/_paper.py`), and ours at the shown "
               "variants of this run (paper times are relative to its own no AA).", ""]
     lines += _paper_table(records)
+    lines += ["", "## Ours against MSAA at each sample count", "",
+              "Our frontier's lowest error within the time of each MSAA count, over that count's "
+              "error (below 1: ours is more accurate at MSAA's time; above 1: no program on our "
+              "frontier is as accurate within that time, where the search's MSAA-like "
+              "individuals were dominated on its training points, or timed slower there than "
+              "the MSAA render is here).", ""]
+    lines += _msaa_count_lines(records)
     lines += ["", "## Families on our frontiers (the paper's Table 2)", ""] + _shares(records)
     lines += (["", "## Dorn-only points our frontier does not dominate", ""]
               + _undominated_lines(records))
