@@ -11,10 +11,9 @@ import benchmarks
 
 PROBES = sorted(p.stem for p in Path(benchmarks.__file__).parent.glob("probe_*.py"))
 SCENE_PROBES = ["probe_affine_fusion", "probe_block_stride", "probe_compile", "probe_emitters",
-                "probe_compile_threads", "probe_dce", "probe_frontier_timing", "probe_population",
-                "probe_search_time", "probe_timing_noise", "probe_timing_repeat",
-                "probe_variant_timing",
-                "probe_validation_retime"]
+                "probe_compile_threads", "probe_dce", "probe_frontier_timing", "probe_msaa_cost",
+                "probe_population", "probe_search_time", "probe_timing_noise",
+                "probe_timing_repeat", "probe_variant_timing", "probe_validation_retime"]
 
 
 def test_the_probes_are_found():
@@ -40,6 +39,26 @@ def test_a_probe_refuses_an_unknown_scene_by_name(probe, capsys):
     assert stopped.value.code == 2
     error = capsys.readouterr().err
     assert "invalid choice: 'no_such_scene'" in error and "bricks_ripples" in error
+
+
+@pytest.mark.parametrize("colour", [False, True])
+def test_the_fixed_pattern_averages_the_shader_over_the_same_offsets_everywhere(colour):
+    """The MSAA cost probe's lower bound: every pixel averages the shader at its own position
+    plus the same n offsets, drawn once from the seeded generator."""
+    from benchmarks.probe_msaa_cost import fixed_pattern
+
+    def shader(x, y, t):
+        return (x, y, x + y + t) if colour else x * 10 + y
+
+    averaged = fixed_pattern(shader, 4, 0.5, seed=3)
+    offsets = np.random.default_rng(3).normal(0.0, 0.5, (4, 2)).astype(np.float32)
+    x, y = np.float32([0.0, 2.0]), np.float32([1.0, 5.0])
+    out = averaged(x, y, 1.0)
+    dx, dy = offsets.mean(axis=0)
+    if colour:
+        np.testing.assert_allclose(out, (x + dx, y + dy, x + y + dx + dy + 1), rtol=1e-6)
+    else:
+        np.testing.assert_allclose(out, (x + dx) * 10 + (y + dy), rtol=1e-6)
 
 
 def test_noise_ceiling_falls_with_the_noise():
