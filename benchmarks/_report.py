@@ -240,7 +240,7 @@ def _msaa_count_lines(records: list[dict[str, Any]]) -> list[str]:
     every = [x for by_count in ratios.values() for x in by_count.values()]
     below = sum(x < 1 - LEVEL_WITH_MSAA for x in every)
     above = sum(x > 1 + LEVEL_WITH_MSAA for x in every)
-    slack = sum(_ours_over_msaa_at(r, m) > 1 + LEVEL_WITH_MSAA
+    slack = sum(ratios[r["scene"]][_count(m)] > 1 + LEVEL_WITH_MSAA
                 and _ours_over_msaa_at(r, m, TIE_TIME) <= 1 + LEVEL_WITH_MSAA
                 for r in records for m in r["msaa"])
     somewhere = sum(min(by_count.values()) < 1 - LEVEL_WITH_MSAA for by_count in ratios.values())

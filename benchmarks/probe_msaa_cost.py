@@ -71,37 +71,40 @@ def main(argv=None):
     truth = render_ground_truth(scene)
     plain = lambda: render_planar(scene.fn, 480, 320)  # noqa: E731
 
-    def report(label, call):
-        timing = time_render(call, label=label, baseline=plain)
-        image = np.stack([np.asarray(p) for p in call()], axis=-1)
-        error = l2_error(image, truth)
-        print(f"  {label:9s} {timing.ratio:6.2f}x no AA ({timing.ratio / n:5.2f}x a sample), "
-              f"L2 {error:.4f}", flush=True)
-        return float(timing.ratio), float(error)
+    def error_of(call):
+        return float(l2_error(np.stack([np.asarray(p) for p in call()], axis=-1), truth))
 
-    plain_error = l2_error(np.stack([np.asarray(p) for p in plain()], -1), truth)
+    def report(label, call, samples):
+        timing = time_render(call, label=label, baseline=plain)
+        error = error_of(call)
+        print(f"  {label:9s} {timing.ratio:6.2f}x no AA ({timing.ratio / samples:5.2f}x a "
+              f"sample), L2 {error:.4f}", flush=True)
+        return float(timing.ratio), error
+
+    plain_error = error_of(plain)
     print(f"{args.scene}: no AA {time_render(plain).median_ms:.2f} ms, L2 {plain_error:.4f}")
-    renderer_curve = [(1.0, float(plain_error))]
+    renderer_curve = [(1.0, plain_error)]
     for n in args.counts:
         print(f"n = {n}")
         preset = smoothjax.smooth(scene.fn, SIGMA_PX, argnums=(0, 1),
                                   policy=smoothjax.Policy.preset(f"msaa{n}"),
                                   key=jax.random.PRNGKey(0))
-        report("preset", lambda: render_planar(preset, 480, 320))
+        report("preset", lambda: render_planar(preset, 480, 320), n)
         renderer_curve.append(report("renderer", lambda: render_planar(
-            scene.fn, 480, 320, samples=n, sigma=SIGMA_PX)))
+            scene.fn, 480, 320, samples=n, sigma=SIGMA_PX), n))
         fixed = fixed_pattern(scene.fn, n, SIGMA_PX)
-        report("fixed", lambda: render_planar(fixed, 480, 320))
+        report("fixed", lambda: render_planar(fixed, 480, 320), n)
     if args.record:
         _against_record(args.record, renderer_curve)
 
 
 def _against_record(path: str, renderer_curve) -> None:
     import json
+    from pathlib import Path
 
     from ._compare import msaa_error_at
 
-    record = json.loads(open(path).read())
+    record = json.loads(Path(path).read_text())
     ours = record["chosen"]["ours"]
     error, extrapolated = msaa_error_at(renderer_curve, ours["relative_time"])
     print(f"the record's shown variant ({ours['relative_time']:.1f}x no AA, L2 "
