@@ -15,9 +15,10 @@ error against the scene's cached 1000-sample ground truth:
   offsets, sigma 0.5 px): no random numbers at run time, so about the least any n-sample
   supersampler costs.
 
-On a scene whose no-AA frame takes a millisecond, drawing the samples costs more than the
-shader: the gap between `preset` and `fixed` is what the MSAA baseline's times carry beyond
-the n evaluations.
+The gap between `preset` and `renderer` was, on the six cheapest scenes, not the sampler but
+XLA:CPU's library call for the float remainder (`fract`), which multi-output fusion left to every
+sample of a Monte Carlo program: the transform now binds an exact substitute
+(`smoothjax/_evaluation.py`), and the gap that remains is the loops over the sample slots.
 
     python -m benchmarks.probe_msaa_cost checkerboard 2 4 8 16 \
         --record benchmarks/results/capped/scenes/checkerboard.json

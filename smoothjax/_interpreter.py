@@ -26,6 +26,7 @@ import numpy as np
 from jax import lax
 
 from . import _compat
+from ._evaluation import bind
 from ._errors import CUSTOM_RULE_HINT, IntegerSmoothingError, UnsupportedPrimitiveError
 from ._policy import (
     CORRELATIONS,
@@ -117,11 +118,6 @@ def _cse_key(eqn: Any, invals: list) -> Any:
 
 def _uid(path: str, k: int = 0) -> int:
     return zlib.crc32(f"{path}#{k}".encode()) & 0x7FFFFFFF
-
-
-def bind(eqn: Any, args: Sequence[Any]) -> list[Any]:
-    out = _compat.bind_equation(eqn, args)
-    return list(out) if eqn.primitive.multiple_results else [out]
 
 
 def _out_avals(eqn: Any) -> list[Any]:

@@ -1,0 +1,77 @@
+"""Probe: what the float remainder's library call costs smoothed programs, and what the exact
+substitute (`smoothjax/_evaluation.py`) saves.
+
+    python -m benchmarks.probe_remainder checkerboard msaa2 msaa8 dorn gaussian
+
+For each preset (a family name, `msaaN`, `mcN`, ...) this prints its frame time relative to no AA
+(timed alternately, D13) with the transform's substitute for `rem` by a power of two (as every
+smoothed program is now built) and with `rem` itself (`library_remainder()`: XLA:CPU's call to
+fmodf per element, which multi-output fusion can leave to every sample), and both images' L2
+errors against the scene's cached ground truth, which must be equal (the substitute is exact).
+`rN` times the renderer's own supersampling with N samples, which has no substitute to make.
+"""
+
+from . import _probe
+from .run import _wants_multi_output_fusion
+
+
+def main(argv=None):
+    parser = _probe.parser(__spec__.name, __doc__)
+    _probe.add_scene(parser)
+    parser.add_argument("presets", nargs="+", metavar="PRESET",
+                        help="a smoothing preset (gaussian, dorn, msaa8, ...) or rN (renderer)")
+    args = parser.parse_args(argv)
+    if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
+        from smoothjax import enable_multi_output_fusion
+
+        enable_multi_output_fusion()
+    import jax
+    import numpy as np
+
+    import smoothjax
+    from smoothjax._evaluation import library_remainder
+    from smoothjax.render import (SIGMA_PX, l2_error, render_ground_truth, render_planar,
+                                  time_render)
+    from smoothjax.scenes import get_scene
+
+    scene = get_scene(args.scene, width=480, height=320)
+    truth = render_ground_truth(scene)
+    plain = lambda: render_planar(scene.fn, 480, 320)  # noqa: E731
+
+    def measured(call):
+        """(time relative to no AA, L2 error) of a frame compiled by its first call."""
+        image = np.stack([np.asarray(p) for p in call()], axis=-1)
+        return time_render(call, baseline=plain).ratio, float(l2_error(image, truth))
+
+    print(f"{args.scene}: no AA {time_render(plain).median_ms:.2f} ms")
+    for preset in args.presets:
+        if preset.startswith("r") and preset[1:].isdigit():
+            ratio, error = measured(lambda: render_planar(scene.fn, 480, 320, samples=int(
+                preset[1:]), sigma=SIGMA_PX))
+            print(f"  {preset:10s} renderer {ratio:6.2f}x no AA, L2 {error:.4f}", flush=True)
+            continue
+        smoothed = smoothjax.smooth(scene.fn, SIGMA_PX, argnums=(0, 1),
+                                    policy=smoothjax.Policy.preset(preset),
+                                    key=jax.random.PRNGKey(0))
+        fast = measured(_frame_of(smoothed, render_planar))
+        with library_remainder():  # traced and compiled inside the block
+            call = _frame_of(smoothed, render_planar, compile_now=True)
+        slow = measured(call)
+        print(f"  {preset:10s} substitute {fast[0]:6.2f}x no AA, L2 {fast[1]:.4f}; library rem "
+              f"{slow[0]:6.2f}x, L2 {slow[1]:.4f}; saved {slow[0] / fast[0]:.2f}x", flush=True)
+
+
+def _frame_of(fn, render_planar, compile_now: bool = False):
+    """A zero-argument frame render of `fn`, a fresh wrapper each time so that each gets its own
+    trace (jit caches by function), compiled at once when `compile_now`."""
+    def pixel(x, y, t):
+        return fn(x, y, t)
+
+    call = lambda: render_planar(pixel, 480, 320)  # noqa: E731
+    if compile_now:
+        call()
+    return call
+
+
+if __name__ == "__main__":
+    main()
