@@ -3,7 +3,8 @@ variant's error ratio to MSAA (and of the best ratio on the frontier), of the ti
 our error over our time, the count of scenes at half of MSAA's error or better, the cost
 model's rank correlation with measured times (mean, and scenes at 0.9 or more), and the total
 search time (with and without the cost model's validation) and scene time; then scene by
-scene, old -> new, the shown variant's ratio, the Spearman, the frontier's size, and how the
+scene, old -> new, the no-AA frame's time, the MSAA baseline's 8-sample time relative to it,
+the shown variant's ratio, the Spearman, the frontier's size, and how the
 two frontiers differ at equal time (`error_ratio_at_equal_time`), with the mean and spread of
 the per-scene changes.
 
@@ -75,6 +76,12 @@ def _spearman(record: dict) -> float:
     return record["search"].get("cost_model", {}).get("spearman", float("nan"))
 
 
+def _msaa8_time(record: dict) -> float:
+    """The MSAA baseline's 8-sample frame time relative to no AA (nan without one)."""
+    times = [m["relative_time"] for m in record.get("msaa", []) if m["label"] == "msaa8"]
+    return float(times[0]) if times else float("nan")
+
+
 def _mean_and_spread(values: list[float]) -> tuple[float, float]:
     """Mean and sample standard deviation (nan for fewer than two values) of the finite values."""
     values = [v for v in values if math.isfinite(v)]
@@ -87,7 +94,7 @@ def _scene_row(name: str, old: dict, new: dict, ratio: float) -> str:
         a, b = value(old), value(new)
         return f"{a:.2f} -> {b:.2f}" if isinstance(a, float) else f"{a} -> {b}"
 
-    cells = [pair(lambda r: float(r["no_aa"]["ms"])),
+    cells = [pair(lambda r: float(r["no_aa"]["ms"])), pair(_msaa8_time),
              pair(lambda r: r["comparison"]["ours_over_msaa_error"]),
              pair(lambda r: r["comparison"]["best_ours_over_msaa_error"]),
              pair(_spearman), pair(lambda r: len(r["ours"])), f"{ratio:.2f}"]
@@ -113,9 +120,9 @@ def main(argv: list[str]) -> int:
               + " | ".join(f"{v:.2f}" if isinstance(v, float) and v < 100 else f"{v:.0f}"
                            for v in row.values()) + " |")
     print()
-    print("| scene | no AA ms | ours/MSAA | best ours/MSAA | Spearman | frontier points "
-          "| new/old error at equal time |")
-    print("|---" * 7 + "|")
+    print("| scene | no AA ms | msaa8 x no AA | ours/MSAA | best ours/MSAA | Spearman "
+          "| frontier points | new/old error at equal time |")
+    print("|---" * 8 + "|")
     ratios, spearman_changes = [], []
     for name, old, new in zip(shared, *runs):
         ratios.append(error_ratio_at_equal_time(_points(old, "ours"), _points(new, "ours")))
@@ -123,7 +130,7 @@ def main(argv: list[str]) -> int:
         spearman_changes.append(_spearman(new) - _spearman(old))
     logs = [math.log(r) for r in ratios if math.isfinite(r)]
     log_mean, log_spread = _mean_and_spread(logs)
-    print(f"| geo-mean ({len(logs)} scenes) | | | | | | "
+    print(f"| geo-mean ({len(logs)} scenes) | | | | | | | "
           f"{math.exp(log_mean):.2f} (lower on {sum(r < 1 for r in ratios)}) |")
     change, change_spread = _mean_and_spread(spearman_changes)
     print(f"\nper scene, new - old: Spearman mean {change:+.3f}, sd {change_spread:.3f}; "

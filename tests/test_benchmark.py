@@ -273,7 +273,7 @@ def test_compare_runs_sums_search_with_and_without_validation(tmp_path, capsys):
     its phases counts its validation as search; the cost model's Spearman is averaged."""
     from benchmarks import compare_runs
 
-    def record(phases, seconds, spearman=0.8):
+    def record(phases, seconds, spearman=0.8, msaa8=9.0):
         search = {"prepare_s": 10.0, "ours_s": 50.0, "cost_model": {"spearman": spearman}}
         search |= {"phases_s": phases} if phases else {}
         front = [{"relative_time": 1.0, "error": 0.2}, {"relative_time": 3.0, "error": 0.1}]
@@ -282,12 +282,15 @@ def test_compare_runs_sums_search_with_and_without_validation(tmp_path, capsys):
                      {"relative_time": 3.0, "error": 0.05}]
         return {"comparison": {"ours_over_msaa_error": 0.4, "best_ours_over_msaa_error": 0.3,
                                "msaa_time_over_ours": 4.0}, "search": search, "seconds": seconds,
-                "no_aa": {"ms": 2.0}, "ours": front}
+                "no_aa": {"ms": 2.0}, "ours": front,
+                "msaa": [{"label": "msaa2", "relative_time": 2.5},
+                         {"label": "msaa8", "relative_time": msaa8}]}
 
     old, new = tmp_path / "old", tmp_path / "new"
-    for folder, phases, spearman in ((old, None, 0.8), (new, {"validation": 20.0}, 0.95)):
+    for folder, phases, spearman, msaa8 in ((old, None, 0.8, 9.0),
+                                            (new, {"validation": 20.0}, 0.95, 6.0)):
         folder.mkdir()
-        (folder / "a.json").write_text(json.dumps(record(phases, 100.0, spearman)))
+        (folder / "a.json").write_text(json.dumps(record(phases, 100.0, spearman, msaa8)))
     (new / "b.json").write_text(json.dumps(record({"validation": 5.0}, 7.0)))  # in new only
     assert compare_runs.main([str(old), str(new)]) == 0
     lines = capsys.readouterr().out.splitlines()
@@ -295,9 +298,9 @@ def test_compare_runs_sums_search_with_and_without_validation(tmp_path, capsys):
     assert lines[3].endswith("| 0.40 | 0.30 | 4.00 | 1 | 0.80 | 0 | 60.00 | 60.00 | 100 |")
     assert lines[4].endswith("| 0.40 | 0.30 | 4.00 | 1 | 0.95 | 1 | 60.00 | 40.00 | 100 |")
     # Scene by scene: at times 1, 2, 3 the new frontier's errors are 1, 1/2 and 1/2 of the old's.
-    assert lines[8] == ("| a | 2.00 -> 2.00 | 0.40 -> 0.40 | 0.30 -> 0.30 | 0.80 -> 0.95 | 2 -> 3 "
-                        f"| {0.25 ** (1 / 3):.2f} |")
-    assert lines[9] == f"| geo-mean (1 scenes) | | | | | | {0.25 ** (1 / 3):.2f} (lower on 1) |"
+    assert lines[8] == ("| a | 2.00 -> 2.00 | 9.00 -> 6.00 | 0.40 -> 0.40 | 0.30 -> 0.30 "
+                        f"| 0.80 -> 0.95 | 2 -> 3 | {0.25 ** (1 / 3):.2f} |")
+    assert lines[9] == f"| geo-mean (1 scenes) | | | | | | | {0.25 ** (1 / 3):.2f} (lower on 1) |"
     assert lines[11] == ("per scene, new - old: Spearman mean +0.150, sd nan; log of the error "
                          f"ratio at equal time mean {math.log(0.25) / 3:+.3f}, sd nan")
 
