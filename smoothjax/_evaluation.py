@@ -2,12 +2,13 @@
 points, the unsmoothed parts), with exact substitutes where XLA:CPU would call a scalar library
 routine.
 
-`rem` (C's fmod, under `%`, `jnp.remainder` and the scenes' `fract`) is the one such primitive:
-XLA:CPU compiles a float remainder to a call to `fmodf` per element (about 19 ns, against a
-fraction of a nanosecond for a vectorised multiply). The unsmoothed program does not pay it for
-`x % 1.0`, whose constant divisor XLA rewrites, but inside a smoothed program multi-output fusion
-(jax < 0.11) can turn the divisor into a fusion parameter, and then every sample pays the call:
-one checkerboard frame's Monte Carlo evaluation with 8 samples spent 13.4 of its 18 ms there.
+`rem` (C's fmod, under `%`, `jnp.remainder` and the scenes' `fract`) is the one such primitive
+found so far: XLA:CPU compiles a float remainder to a scalar call to `fmodf` per element. The
+unsmoothed program does not pay it for `x % 1.0`, whose divisor XLA sees as a constant, but
+inside a smoothed program multi-output fusion (jax < 0.11) can make the divisor a parameter of
+the fusion, and then every sample pays the call: checkerboard's MSAA with 8 samples took 18.2x
+no AA with the call and 6.4x with the substitute (`python -m benchmarks.probe_remainder
+checkerboard msaa2 msaa8 dorn r8`; the same errors).
 
 For a divisor c = +-2^k with k >= 0 (fract's 1, a period of 2), x - c trunc(x / c) is fmod
 exactly: x / c and c trunc(x / c) are exact scalings by a power of two, and the subtraction is
