@@ -18,3 +18,14 @@ def add_scene(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("scene", choices=list_scenes(), metavar="SCENE",
                         help="a scene name, e.g. bricks_ripples (one of the 21 benchmark scenes)")
+
+
+def benchmark_frame(name: str):
+    """`(scene, truth, plain)` at the benchmark's 480 x 320: the scene, its cached ground truth
+    and a zero-argument no-AA render (the baseline every probe times against). Call it after
+    XLA's flags are set: it starts JAX."""
+    from smoothjax.render import render_ground_truth, render_planar
+    from smoothjax.scenes import get_scene
+
+    scene = get_scene(name, width=480, height=320)
+    return scene, render_ground_truth(scene), lambda: render_planar(scene.fn, 480, 320)

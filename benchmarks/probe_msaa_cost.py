@@ -64,13 +64,9 @@ def main(argv=None):
     import numpy as np
 
     import smoothjax
-    from smoothjax.render import (SIGMA_PX, l2_error, render_ground_truth, render_planar,
-                                  time_render)
-    from smoothjax.scenes import get_scene
+    from smoothjax.render import SIGMA_PX, l2_error, render_planar, time_render
 
-    scene = get_scene(args.scene, width=480, height=320)
-    truth = render_ground_truth(scene)
-    plain = lambda: render_planar(scene.fn, 480, 320)  # noqa: E731
+    scene, truth, plain = _probe.benchmark_frame(args.scene)
 
     def error_of(call):
         return float(l2_error(np.stack([np.asarray(p) for p in call()], axis=-1), truth))

@@ -30,13 +30,9 @@ def main(argv=None):
 
     import smoothjax
     from smoothjax._evaluation import library_remainder
-    from smoothjax.render import (SIGMA_PX, l2_error, render_ground_truth, render_planar,
-                                  time_render)
-    from smoothjax.scenes import get_scene
+    from smoothjax.render import SIGMA_PX, l2_error, render_planar, time_render
 
-    scene = get_scene(args.scene, width=480, height=320)
-    truth = render_ground_truth(scene)
-    plain = lambda: render_planar(scene.fn, 480, 320)  # noqa: E731
+    scene, truth, plain = _probe.benchmark_frame(args.scene)
 
     def measured(call):
         """(time relative to no AA, L2 error) of a frame compiled by its first call."""
