@@ -29,3 +29,29 @@ def benchmark_frame(name: str):
 
     scene = get_scene(name, width=480, height=320)
     return scene, render_ground_truth(scene), lambda: render_planar(scene.fn, 480, 320)
+
+
+def frame_of(fn, compile_now: bool = False):
+    """A zero-argument 480 x 320 frame render of the pixel function `fn`, a fresh wrapper each
+    time so that each gets its own trace (jit caches by function), compiled at once when
+    `compile_now` (for instance inside a context that changes how it is traced)."""
+    from smoothjax.render import render_planar
+
+    def pixel(x, y, t):
+        return fn(x, y, t)
+
+    call = lambda: render_planar(pixel, 480, 320)  # noqa: E731
+    if compile_now:
+        call()
+    return call
+
+
+def time_and_error(call, plain, truth) -> tuple[float, float]:
+    """(time relative to the no-AA render `plain`, timed alternately with it; full-image L2
+    against `truth`) of a zero-argument frame render `call`, compiled by its first call."""
+    import numpy as np
+
+    from smoothjax.render import l2_error, time_render
+
+    image = np.stack([np.asarray(p) for p in call()], axis=-1)
+    return time_render(call, baseline=plain).ratio, float(l2_error(image, truth))

@@ -26,18 +26,15 @@ def main(argv=None):
 
         enable_multi_output_fusion()
     import jax
-    import numpy as np
 
     import smoothjax
     from smoothjax._evaluation import library_remainder
-    from smoothjax.render import SIGMA_PX, l2_error, render_planar, time_render
+    from smoothjax.render import SIGMA_PX, render_planar, time_render
 
     scene, truth, plain = _probe.benchmark_frame(args.scene)
 
     def measured(call):
-        """(time relative to no AA, L2 error) of a frame compiled by its first call."""
-        image = np.stack([np.asarray(p) for p in call()], axis=-1)
-        return time_render(call, baseline=plain).ratio, float(l2_error(image, truth))
+        return _probe.time_and_error(call, plain, truth)
 
     print(f"{args.scene}: no AA {time_render(plain).median_ms:.2f} ms")
     for preset in args.presets:
@@ -49,24 +46,12 @@ def main(argv=None):
         smoothed = smoothjax.smooth(scene.fn, SIGMA_PX, argnums=(0, 1),
                                     policy=smoothjax.Policy.preset(preset),
                                     key=jax.random.PRNGKey(0))
-        fast = measured(_frame_of(smoothed, render_planar))
+        fast = measured(_probe.frame_of(smoothed))
         with library_remainder():  # traced and compiled inside the block
-            call = _frame_of(smoothed, render_planar, compile_now=True)
+            call = _probe.frame_of(smoothed, compile_now=True)
         slow = measured(call)
         print(f"  {preset:10s} substitute {fast[0]:6.2f}x no AA, L2 {fast[1]:.4f}; library rem "
               f"{slow[0]:6.2f}x, L2 {slow[1]:.4f}; saved {slow[0] / fast[0]:.2f}x", flush=True)
-
-
-def _frame_of(fn, render_planar, compile_now: bool = False):
-    """A zero-argument frame render of `fn`, a fresh wrapper each time so that each gets its own
-    trace (jit caches by function), compiled at once when `compile_now`."""
-    def pixel(x, y, t):
-        return fn(x, y, t)
-
-    call = lambda: render_planar(pixel, 480, 320)  # noqa: E731
-    if compile_now:
-        call()
-    return call
 
 
 if __name__ == "__main__":

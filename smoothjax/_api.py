@@ -14,9 +14,12 @@ from . import _rules  # noqa: F401  (registers every rule)
 from ._errors import PolicyMismatchError
 from ._interpreter import Interpreter, NodeInfo
 from ._policy import CORRELATION_INDEX, FAMILIES, Policy, program_fingerprint
+from ._random import input_sites
 from ._values import Random, is_random
 
 PolicyLike = Policy | str | None
+#: How Monte Carlo nodes key their draws (`smooth`'s `draws`).
+DRAWS = ("pattern", "point")
 
 
 def _as_policy(policy: PolicyLike) -> Policy:
@@ -194,7 +197,8 @@ def _inputs(prep: _Prepared, leaves, track_lin: bool) -> list:
     return invals
 
 
-def _run(prep: _Prepared, leaves, policy: Policy, key, record: bool = False, scope_nodes=False):
+def _run(prep: _Prepared, leaves, policy: Policy, key, record: bool = False, scope_nodes=False,
+         draws: str = "pattern"):
     closed = jax.make_jaxpr(prep.flat_fun)(*leaves)
     track = _needs_lin(policy)
     interp = Interpreter(
@@ -204,6 +208,7 @@ def _run(prep: _Prepared, leaves, policy: Policy, key, record: bool = False, sco
         track_lin=track,
         record=record,
         scope_nodes=scope_nodes,
+        site=input_sites(leaves) if draws == "point" and policy.may_sample else None,
     )
     outs = interp.eval_jaxpr(closed, _inputs(prep, leaves, track), ())
     if not policy.is_uniform and not record:
@@ -233,6 +238,7 @@ def smooth(
     argnums: int | Sequence[int] = 0,
     policy: PolicyLike = None,
     key: Any = None,
+    draws: str = "pattern",
 ) -> Callable:
     """Approximate the convolution of `fun` with a Gaussian: x -> E[fun(x + sigma Z)].
 
@@ -252,6 +258,12 @@ def smooth(
       `"dorn"`, `"mc8"`, `"box"`, ...) or a `smoothjax.Policy`. A policy with a traced genome is
       dynamic (see `Policy`).
     - `key`: PRNG key for Monte Carlo nodes (default `jax.random.PRNGKey(0)`).
+    - `draws`: how Monte Carlo nodes key their draws. `"pattern"` (default): by the element's
+      index in the array, one pattern of offsets for every call of a shape, which XLA computes
+      once for a loop over tiles (a renderer's tiles then share their offsets, as hardware MSAA's
+      pixels share a sample pattern). `"point"`: by a hash of the input point's bits, so the
+      values do not depend on how the points are split into calls, tiles or `vmap` batches, and
+      no two points share offsets; the draws are then computed for every call.
 
     **Returns:**
 
@@ -262,13 +274,16 @@ def smooth(
         ```python
         f = smoothjax.smooth(lambda x: jnp.floor(x), sigma=0.5)
         f(0.0)  # about -0.5
+        g = smoothjax.smooth(jnp.floor, 0.5, policy="mc8", draws="point")
+        g(jnp.linspace(0.0, 1.0, 5))  # the same values however the points are batched
         ```
     """
     if fun is None or not callable(fun):
         if fun is not None and sigma is None:
             sigma, fun = fun, None
-        return functools.partial(smooth, sigma=sigma, argnums=argnums, policy=policy, key=key)
-    moments = smooth_moments(fun, sigma, argnums=argnums, policy=policy, key=key)
+        return functools.partial(smooth, sigma=sigma, argnums=argnums, policy=policy, key=key,
+                                 draws=draws)
+    moments = smooth_moments(fun, sigma, argnums=argnums, policy=policy, key=key, draws=draws)
 
     @functools.wraps(fun)
     def smoothed(*args, **kwargs):
@@ -285,6 +300,7 @@ def smooth_moments(
     argnums: int | Sequence[int] = 0,
     policy: PolicyLike = None,
     key: Any = None,
+    draws: str = "pattern",
 ) -> Callable:
     """Like `smooth`, returning `(means, variances)`: two pytrees shaped like `fun`'s output.
 
@@ -297,13 +313,15 @@ def smooth_moments(
         if fun is not None and sigma is None:
             sigma, fun = fun, None
         return functools.partial(smooth_moments, sigma=sigma, argnums=argnums, policy=policy,
-                                 key=key)
+                                 key=key, draws=draws)
     resolved = _as_policy(policy)
+    if draws not in DRAWS:
+        raise ValueError(f"draws must be one of {DRAWS}, got {draws!r}")
 
     @functools.wraps(fun)
     def run(*args, **kwargs):
         prep = _Prepared(fun, sigma, argnums, args, kwargs)
-        outs, out_tree, _ = _run(prep, prep.flat, resolved, key)
+        outs, out_tree, _ = _run(prep, prep.flat, resolved, key, draws=draws)
         pairs = [_moments_of(o) for o in outs]
         means = jax.tree_util.tree_unflatten(out_tree, [m for m, _ in pairs])
         variances = jax.tree_util.tree_unflatten(out_tree, [v for _, v in pairs])

@@ -175,10 +175,12 @@ class Interpreter:
         track_lin: bool = False,
         record: bool = False,
         scope_nodes: bool = False,
+        site: Any = None,
     ):
         self.policy = policy
         self.key = key
-        self.seed = seed_from_key(key)
+        # `site`: `input_sites` of the inputs where draws are keyed by the input point, or None
+        self.seed = seed_from_key(key, site)
         self.dynamic = not policy.is_static
         self.num_directions = num_directions
         self.track_lin = track_lin

@@ -12,7 +12,7 @@ import benchmarks
 PROBES = sorted(p.stem for p in Path(benchmarks.__file__).parent.glob("probe_*.py"))
 SCENE_PROBES = ["probe_affine_fusion", "probe_block_stride", "probe_compile", "probe_emitters",
                 "probe_compile_threads", "probe_dce", "probe_frontier_timing", "probe_msaa_cost",
-                "probe_remainder",
+                "probe_draws", "probe_remainder",
                 "probe_population", "probe_search_time", "probe_timing_noise",
                 "probe_timing_repeat", "probe_variant_timing", "probe_validation_retime"]
 
