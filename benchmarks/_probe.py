@@ -46,12 +46,28 @@ def frame_of(fn, compile_now: bool = False):
     return call
 
 
+def renderer_frame(scene, samples: int):
+    """A zero-argument 480 x 320 render of `scene` by the renderer's own supersampling with
+    `samples` Gaussian-jittered samples per pixel (sigma 0.5 px)."""
+    from smoothjax.render import SIGMA_PX, render_planar
+
+    return lambda: render_planar(scene.fn, 480, 320, samples=samples, sigma=SIGMA_PX)
+
+
+def error_of(call, truth) -> float:
+    """The full-image L2 error against `truth` of the frame a zero-argument render `call`
+    returns (three planes)."""
+    import numpy as np
+
+    from smoothjax.render import l2_error
+
+    return float(l2_error(np.stack([np.asarray(p) for p in call()], axis=-1), truth))
+
+
 def time_and_error(call, plain, truth) -> tuple[float, float]:
     """(time relative to the no-AA render `plain`, timed alternately with it; full-image L2
     against `truth`) of a zero-argument frame render `call`, compiled by its first call."""
-    import numpy as np
+    from smoothjax.render import time_render
 
-    from smoothjax.render import l2_error, time_render
-
-    image = np.stack([np.asarray(p) for p in call()], axis=-1)
-    return time_render(call, baseline=plain).ratio, float(l2_error(image, truth))
+    error = error_of(call, truth)
+    return time_render(call, baseline=plain).ratio, error

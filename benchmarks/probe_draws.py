@@ -34,28 +34,26 @@ def main(argv=None):
     import jax
 
     import smoothjax
-    from smoothjax.render import SIGMA_PX, render_planar, time_render
+    from smoothjax.render import SIGMA_PX, time_render
 
     scene, truth, plain = _probe.benchmark_frame(args.scene)
     print(f"{args.scene}: no AA {time_render(plain).median_ms:.2f} ms")
     for preset in args.presets:
         if preset.startswith("r") and preset[1:].isdigit():
-            samples = int(preset[1:])
-            call = lambda: render_planar(scene.fn, 480, 320, samples=samples,  # noqa: E731
-                                         sigma=SIGMA_PX)
-            timed = [_probe.time_and_error(call, plain, truth) for _ in range(args.repeats)]
-            print(f"  {preset:8s} renderer " + " ".join(f"{r:.2f}x" for r, _ in timed)
-                  + f" no AA, L2 {timed[-1][1]:.4f}", flush=True)
+            call = _probe.renderer_frame(scene, int(preset[1:]))
+            error = _probe.error_of(call, truth)  # compiles it
+            ratios = [time_render(call, baseline=plain).ratio for _ in range(args.repeats)]
+            print(f"  {preset:8s} renderer " + " ".join(f"{r:.2f}x" for r in ratios)
+                  + f" no AA, L2 {error:.4f}", flush=True)
             continue
         calls = {draws: _probe.frame_of(smoothjax.smooth(
             scene.fn, SIGMA_PX, argnums=(0, 1), policy=smoothjax.Policy.preset(preset),
             key=jax.random.PRNGKey(0), draws=draws)) for draws in ("pattern", "point")}
+        errors = {draws: _probe.error_of(call, truth) for draws, call in calls.items()}
         times = {draws: [] for draws in calls}
-        errors = {}
         for _ in range(args.repeats):
             for draws, call in calls.items():
-                ratio, errors[draws] = _probe.time_and_error(call, plain, truth)
-                times[draws].append(ratio)
+                times[draws].append(time_render(call, baseline=plain).ratio)
         text = "; ".join(f"{draws} " + " ".join(f"{r:.2f}x" for r in times[draws])
                          + f" no AA, L2 {errors[draws]:.4f}" for draws in calls)
         print(f"  {preset:8s} {text}", flush=True)

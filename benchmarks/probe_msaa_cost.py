@@ -61,24 +61,20 @@ def main(argv=None):
 
         enable_multi_output_fusion()
     import jax
-    import numpy as np
 
     import smoothjax
-    from smoothjax.render import SIGMA_PX, l2_error, render_planar, time_render
+    from smoothjax.render import SIGMA_PX, render_planar, time_render
 
     scene, truth, plain = _probe.benchmark_frame(args.scene)
 
-    def error_of(call):
-        return float(l2_error(np.stack([np.asarray(p) for p in call()], axis=-1), truth))
-
     def report(label, call, samples):
         timing = time_render(call, label=label, baseline=plain)
-        error = error_of(call)
+        error = _probe.error_of(call, truth)
         print(f"  {label:9s} {timing.ratio:6.2f}x no AA ({timing.ratio / samples:5.2f}x a "
               f"sample), L2 {error:.4f}", flush=True)
         return float(timing.ratio), error
 
-    plain_error = error_of(plain)
+    plain_error = _probe.error_of(plain, truth)
     print(f"{args.scene}: no AA {time_render(plain).median_ms:.2f} ms, L2 {plain_error:.4f}")
     renderer_curve = [(1.0, plain_error)]
     for n in args.counts:
@@ -87,8 +83,7 @@ def main(argv=None):
                                   policy=smoothjax.Policy.preset(f"msaa{n}"),
                                   key=jax.random.PRNGKey(0))
         report("preset", lambda: render_planar(preset, 480, 320), n)
-        renderer_curve.append(report("renderer", lambda: render_planar(
-            scene.fn, 480, 320, samples=n, sigma=SIGMA_PX), n))
+        renderer_curve.append(report("renderer", _probe.renderer_frame(scene, n), n))
         fixed = fixed_pattern(scene.fn, n, SIGMA_PX)
         report("fixed", lambda: render_planar(fixed, 480, 320), n)
     if args.record:

@@ -29,7 +29,7 @@ def main(argv=None):
 
     import smoothjax
     from smoothjax._evaluation import library_remainder
-    from smoothjax.render import SIGMA_PX, render_planar, time_render
+    from smoothjax.render import SIGMA_PX, time_render
 
     scene, truth, plain = _probe.benchmark_frame(args.scene)
 
@@ -39,8 +39,7 @@ def main(argv=None):
     print(f"{args.scene}: no AA {time_render(plain).median_ms:.2f} ms")
     for preset in args.presets:
         if preset.startswith("r") and preset[1:].isdigit():
-            ratio, error = measured(lambda: render_planar(scene.fn, 480, 320, samples=int(
-                preset[1:]), sigma=SIGMA_PX))
+            ratio, error = measured(_probe.renderer_frame(scene, int(preset[1:])))
             print(f"  {preset:10s} renderer {ratio:6.2f}x no AA, L2 {error:.4f}", flush=True)
             continue
         smoothed = smoothjax.smooth(scene.fn, SIGMA_PX, argnums=(0, 1),

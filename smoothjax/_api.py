@@ -165,13 +165,27 @@ def _broadcastable(small, big) -> bool:
     return True
 
 
+def _static_genes(policy: Policy) -> np.ndarray:
+    """A static policy's genes, one (family, correlation, count) row per node (one row if
+    uniform)."""
+    return np.asarray(policy.uniform_gene if policy.is_uniform else policy.genome).reshape(-1, 3)
+
+
 def _needs_lin(policy: Policy) -> bool:
     """Whether values must carry the linearisation (affine correlations, delta nodes)."""
     if not policy.is_static:
         return True
-    affine, delta = CORRELATION_INDEX["affine"], FAMILIES.index("delta")
-    genes = np.asarray(policy.uniform_gene if policy.is_uniform else policy.genome).reshape(-1, 3)
-    return bool(np.any(genes[:, 1] == affine) or np.any(genes[:, 0] == delta))
+    genes = _static_genes(policy)
+    return bool(np.any(genes[:, 1] == CORRELATION_INDEX["affine"])
+                or np.any(genes[:, 0] == FAMILIES.index("delta")))
+
+
+def _may_sample(policy: Policy) -> bool:
+    """Whether a node may draw Monte Carlo samples: a static gene's family is `mc`, or a
+    dynamic genome may select it."""
+    if not policy.is_static:
+        return "mc" in policy.families
+    return bool(np.any(_static_genes(policy)[:, 0] == FAMILIES.index("mc")))
 
 
 def _inputs(prep: _Prepared, leaves, track_lin: bool) -> list:
@@ -208,7 +222,7 @@ def _run(prep: _Prepared, leaves, policy: Policy, key, record: bool = False, sco
         track_lin=track,
         record=record,
         scope_nodes=scope_nodes,
-        site=input_sites(leaves) if draws == "point" and policy.may_sample else None,
+        site=input_sites(leaves) if draws == "point" and _may_sample(policy) else None,
     )
     outs = interp.eval_jaxpr(closed, _inputs(prep, leaves, track), ())
     if not policy.is_uniform and not record:

@@ -234,17 +234,6 @@ class Policy:
     def is_static(self) -> bool:
         return self.is_uniform or _is_concrete(self.genome)
 
-    @property
-    def may_sample(self) -> bool:
-        """Whether a node may draw Monte Carlo samples: the uniform gene's or a static genome's
-        family is `mc` somewhere, or a dynamic genome may select it."""
-        mc = FAMILY_INDEX["mc"]
-        if self.is_uniform:
-            return self.uniform_gene[0] == mc
-        if not self.is_static:
-            return "mc" in self.families
-        return bool(np.any(np.asarray(self.genome)[:, 0] == mc))
-
     def gene(self, path: str) -> Gene:
         if self.is_uniform:
             return Gene(*self.uniform_gene)
