@@ -22,13 +22,16 @@ def add_scene(parser: argparse.ArgumentParser) -> None:
 
 def benchmark_frame(name: str):
     """`(scene, truth, plain)` at the benchmark's 480 x 320: the scene, its cached ground truth
-    and a zero-argument no-AA render (the baseline every probe times against). Call it after
-    XLA's flags are set: it starts JAX."""
+    and a zero-argument no-AA render (the baseline every probe times against, as the
+    benchmark's: `smoothjax.unsmoothed` of the shader). Call it after XLA's flags are set: it
+    starts JAX."""
+    from smoothjax import unsmoothed
     from smoothjax.render import render_ground_truth, render_planar
     from smoothjax.scenes import get_scene
 
     scene = get_scene(name, width=480, height=320)
-    return scene, render_ground_truth(scene), lambda: render_planar(scene.fn, 480, 320)
+    plain = unsmoothed(scene.fn)
+    return scene, render_ground_truth(scene), lambda: render_planar(plain, 480, 320)
 
 
 def frame_of(fn, compile_now: bool = False):

@@ -120,7 +120,9 @@ class SceneBench:
         self.name, self.width, self.height = name, width, height
         self.budget, self.out, self.log = budget, out, log
         self.fn = self.scene.fn
-        self.plain_call = self.frame(self.fn)
+        # No AA as the smoothed programs evaluate the shader's exact parts (the same values):
+        # the shader as written can pay a library call per remainder that none of them pays.
+        self.plain_call = self.frame(smoothjax.unsmoothed(self.fn))
         self.images: dict[str, np.ndarray] = {}
         # One measurement per program: the same policy on two frontiers (the uniform "none" of
         # ours and of Dorn-only, an MSAA guess on ours) must not be told apart by timing noise.
@@ -154,7 +156,7 @@ class SceneBench:
             start = time.perf_counter()
             program = smoothjax.smooth(self.fn, SIGMA_PX, argnums=(0, 1), policy="gaussian",
                                        key=KEY)
-            plain = self.frame(self.fn, block_stride=stride)
+            plain = self.frame(smoothjax.unsmoothed(self.fn), block_stride=stride)
             ratios = {}
             for label, options in (("fusion", None), ("loop", smoothjax.LOOP_EMITTERS)):
                 if options and not smoothjax.compiler_options_supported(options):

@@ -9,6 +9,9 @@ smoothed program is now built) and with `rem` itself (`library_remainder()`: XLA
 fmodf per element, which multi-output fusion can leave to every sample), and both images' L2
 errors against the scene's cached ground truth, which must be equal (the substitute is exact).
 `rN` times the renderer's own supersampling with N samples, which has no substitute to make.
+`plain` times the shader as written (`jax.jit` of the scene's function, the library call where
+XLA makes one) against the benchmark's no AA (`smoothjax.unsmoothed` of it: the same values,
+with the substitute).
 """
 
 from . import _probe
@@ -19,7 +22,8 @@ def main(argv=None):
     parser = _probe.parser(__spec__.name, __doc__)
     _probe.add_scene(parser)
     parser.add_argument("presets", nargs="+", metavar="PRESET",
-                        help="a smoothing preset (gaussian, dorn, msaa8, ...) or rN (renderer)")
+                        help="a smoothing preset (gaussian, dorn, msaa8, ...), rN (renderer) "
+                             "or plain (the shader as written)")
     args = parser.parse_args(argv)
     if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
         from smoothjax import enable_multi_output_fusion
@@ -38,6 +42,10 @@ def main(argv=None):
 
     print(f"{args.scene}: no AA {time_render(plain).median_ms:.2f} ms")
     for preset in args.presets:
+        if preset == "plain":
+            ratio, error = measured(_probe.frame_of(scene.fn))
+            print(f"  {preset:10s} as written {ratio:6.2f}x no AA, L2 {error:.4f}", flush=True)
+            continue
         if preset.startswith("r") and preset[1:].isdigit():
             ratio, error = measured(_probe.renderer_frame(scene, int(preset[1:])))
             print(f"  {preset:10s} renderer {ratio:6.2f}x no AA, L2 {error:.4f}", flush=True)

@@ -11,6 +11,7 @@ from ._api import fingerprint as fingerprint
 from ._api import nodes as nodes
 from ._api import smooth as smooth
 from ._api import smooth_moments as smooth_moments
+from ._api import unsmoothed as unsmoothed
 from ._cost import NodeCosts as NodeCosts
 from ._cost import node_costs as node_costs
 from ._custom import custom_smooth as custom_smooth

@@ -10,7 +10,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _compat
 from . import _rules  # noqa: F401  (registers every rule)
+from ._evaluation import eval_jaxpr
 from ._errors import PolicyMismatchError
 from ._interpreter import Interpreter, NodeInfo
 from ._policy import CORRELATION_INDEX, FAMILIES, Policy, program_fingerprint
@@ -305,6 +307,49 @@ def smooth(
         return means
 
     return smoothed
+
+
+def unsmoothed(fun: Callable) -> Callable:
+    """`fun` unchanged, evaluated as a smoothed program evaluates its exact parts: its jaxpr
+    equation by equation, with the exact substitutes for XLA:CPU's library calls (a remainder
+    by a power of two, `smoothjax/_evaluation.py`). The values are bitwise `fun`'s, but that
+    a subnormal dividend, which XLA:CPU flushes to zero before its library call, keeps fmod's
+    exact remainder.
+
+    This is the baseline to time smoothed programs against. Written plainly, `x % 1.0` can
+    compile to a scalar `fmodf` call per element (with multi-output fusion, XLA makes the
+    divisor a parameter of the fusion), which no smoothed program pays: on sin_quadratic_bumps
+    the plain frame took 4.7x the time of this one (`python -m benchmarks.probe_remainder
+    sin_quadratic_bumps plain`).
+
+    **Arguments:** `fun`: any JAX function (pytrees in and out).
+
+    **Returns:** a function with `fun`'s signature and values; compose it with `jax.jit`,
+    `jax.vmap` and `jax.grad` as `fun`.
+
+    !!! Example
+        ```python
+        f = jax.jit(smoothjax.unsmoothed(lambda x: jnp.remainder(x, 1.0)))
+        f(jnp.array([-0.25, 1.5]))  # [0.75, 0.5], without a call to fmodf
+        ```
+    """
+
+    @functools.wraps(fun)
+    def evaluated(*args, **kwargs):
+        leaves, in_tree = jax.tree_util.tree_flatten((args, kwargs))
+        leaves = [leaf if isinstance(leaf, (jax.Array, np.ndarray, jax.core.Tracer))
+                  else jnp.asarray(leaf) for leaf in leaves]
+
+        def flat_fun(*flat):
+            a, k = jax.tree_util.tree_unflatten(in_tree, flat)
+            return fun(*a, **k)
+
+        closed, shapes = jax.make_jaxpr(flat_fun, return_shape=True)(*leaves)
+        jaxpr, consts = _compat.open_jaxpr(closed)
+        outs = eval_jaxpr(jaxpr, consts, leaves)
+        return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(shapes), outs)
+
+    return evaluated
 
 
 def smooth_moments(

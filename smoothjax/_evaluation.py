@@ -3,12 +3,15 @@ points, the unsmoothed parts), with exact substitutes where XLA:CPU would call a
 routine.
 
 `rem` (C's fmod, under `%`, `jnp.remainder` and the scenes' `fract`) is the one such primitive
-found so far: XLA:CPU compiles a float remainder to a scalar call to `fmodf` per element. The
-unsmoothed program does not pay it for `x % 1.0`, whose divisor XLA sees as a constant, but
-inside a smoothed program multi-output fusion (jax < 0.11) can make the divisor a parameter of
-the fusion, and then every sample pays the call: checkerboard's MSAA with 8 samples took 18.2x
-no AA with the call and 6.4x with the substitute (`python -m benchmarks.probe_remainder
-checkerboard msaa2 msaa8 dorn r8`; the same errors).
+found so far: XLA:CPU compiles a float remainder to a scalar call to `fmodf` per element
+where the divisor is not a constant of the fusion, and multi-output fusion (jax < 0.11) can
+make it a parameter: inside a smoothed program every sample then pays the call
+(checkerboard's MSAA with 8 samples took 18.2x no AA with the call and 6.4x with the
+substitute: `python -m benchmarks.probe_remainder checkerboard msaa2 msaa8 dorn r8`, the same
+errors), and so can the program as written (10 of the 21 scenes: `python -m
+benchmarks.probe_remainder sin_quadratic_bumps plain`). `smoothjax.unsmoothed(fun)` evaluates
+a program through this module without smoothing it, the fair baseline for timing smoothed
+programs.
 
 For a divisor c = +-2^k with k >= 0 (fract's 1, a period of 2), x - c trunc(x / c) is fmod
 exactly: x / c and c trunc(x / c) are exact scalings by a power of two, and the subtraction is
@@ -121,6 +124,14 @@ def _eval_inline(eqn: Any, args: Sequence[Any]) -> list[Any]:
     an argument (`jnp.remainder(x, 1.0)`) is known where its `rem` is bound. XLA inlines calls,
     so the compiled program is the same but for the substitutes."""
     jaxpr, consts = _compat.open_jaxpr(_compat.call_subjaxpr(eqn.params))
+    return eval_jaxpr(jaxpr, consts, args)
+
+
+def eval_jaxpr(jaxpr: Any, consts: Sequence[Any], args: Sequence[Any]) -> list[Any]:
+    """The outputs of an open `jaxpr` on `consts` and `args`, every equation bound through
+    `bind`. An equation whose inputs are all known is evaluated at trace time, so that a known
+    value (the divisor's dtype conversion in `jnp.remainder`) stays known for the `rem` after
+    it."""
     env: dict[Any, Any] = {}
 
     def read(atom):
@@ -132,7 +143,7 @@ def _eval_inline(eqn: Any, args: Sequence[Any]) -> list[Any]:
         inputs = [read(atom) for atom in inner.invars]
         if any(isinstance(v, jax.core.Tracer) for v in inputs):
             outs = bind(inner, inputs)
-        else:  # known now (the divisor's dtype conversion): stays known for the `rem` after it
+        else:
             with jax.ensure_compile_time_eval():
                 outs = bind(inner, inputs)
         for var, val in zip(inner.outvars, outs, strict=True):

@@ -126,3 +126,76 @@ def test_a_smoothed_program_traced_under_library_remainder_binds_rem():
         assert "remainder" in ops(lambda v: smoothed(v), x)
         slow = jax.jit(lambda v: smoothed(v))(x)
     np.testing.assert_array_equal(np.asarray(slow), np.asarray(jax.jit(smoothed)(x)))
+
+
+# -- smoothjax.unsmoothed: the function itself, through the same binding ----------------------
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("fun", [
+    lambda v: v % 1.0,
+    lambda v: jnp.remainder(v, 2.0),  # floor-mod, a jit call with the divisor as its argument
+    lambda v: lax.rem(v, 1.0) * 3.0 + jnp.remainder(v, 20.0),  # 20: rem kept
+])
+def test_unsmoothed_is_bitwise_the_function(fun, dtype):
+    with jax.enable_x64(dtype == np.float64):
+        x = _hard_inputs(dtype)
+        with np.errstate(invalid="ignore"):
+            want = np.asarray(jax.jit(fun)(x))
+        got = np.asarray(jax.jit(smoothjax.unsmoothed(fun))(x))
+    assert got.dtype == want.dtype
+    # XLA:CPU flushes a subnormal x to zero before its library remainder; the substitute keeps
+    # fmod's exact answer (tested above), so subnormal inputs are left out here
+    subnormal = (x != 0) & (np.abs(x) < np.finfo(dtype).tiny)
+    assert subnormal.sum() > 0
+    bad = ~_same_bits(got, want) & ~subnormal
+    assert not bad.any(), (x[bad][:5], got[bad][:5], want[bad][:5])
+
+
+def test_unsmoothed_lowers_without_the_library_remainder():
+    x = jnp.linspace(-3.0, 3.0, 7)
+    fun = lambda v: jnp.remainder(v, 1.0) + v % 4.0  # noqa: E731
+    assert "remainder" in ops(fun, x)
+    assert "remainder" not in ops(smoothjax.unsmoothed(fun), x)
+    # a divisor that is not a power of two keeps `rem`
+    assert "remainder" in ops(smoothjax.unsmoothed(lambda v: v % 3.0), x)
+
+
+def test_unsmoothed_keeps_pytrees_keywords_and_python_numbers():
+    def fun(a, pair, *, scale=2.0):
+        return {"sum": a % 1.0 * scale + pair[0], "second": pair[1]}
+
+    args = (jnp.array([1.25, -0.5]), (3.0, jnp.int32(4)))
+    got = smoothjax.unsmoothed(fun)(*args, scale=3.0)
+    want = fun(*args, scale=3.0)
+    assert jax.tree_util.tree_structure(got) == jax.tree_util.tree_structure(want)
+    for g, w in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(want)):
+        assert g.dtype == w.dtype
+        np.testing.assert_array_equal(np.asarray(g), np.asarray(w))
+
+
+def test_unsmoothed_composes_with_jit_vmap_and_grad():
+    fun = lambda v: jnp.sin(v) * (v % 1.0)  # noqa: E731
+    wrapped = smoothjax.unsmoothed(fun)
+    x = jnp.linspace(-2.3, 2.9, 11)
+    np.testing.assert_allclose(np.asarray(jax.vmap(wrapped)(x)), np.asarray(fun(x)),
+                               rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(jax.jit(jax.vmap(jax.grad(wrapped)))(x)),
+                               np.asarray(jax.vmap(jax.grad(fun))(x)), rtol=1e-6, atol=1e-6)
+
+
+def test_unsmoothed_renders_a_scene_as_written():
+    """The benchmark's no AA: the same frame as the shader as written (a fract-based scene),
+    and no library remainder left in the pixel program."""
+    from smoothjax.render import pixel_grid, render_planar
+    from smoothjax.scenes import get_scene
+
+    scene = get_scene("sin_quadratic_bumps", width=48, height=32)
+    got = render_planar(smoothjax.unsmoothed(scene.fn), 48, 32)
+    want = render_planar(scene.fn, 48, 32)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=0, atol=2e-6)
+    gx, gy = pixel_grid(48, 32)
+    t = jnp.zeros_like(gx)
+    assert "remainder" in ops(scene.fn, gx, gy, t)
+    assert "remainder" not in ops(smoothjax.unsmoothed(scene.fn), gx, gy, t)

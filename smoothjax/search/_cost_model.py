@@ -165,6 +165,7 @@ class StaticTimer:
                  frame: Callable[[Callable], Callable[[], Any]] | None = None,
                  source: str | None = None):
         self.fun, self.sigma, self.argnums, self.key = fun, sigma, argnums, key
+        self._plain = _api.unsmoothed(fun)
         self.time_args = tuple(time_args)
         self.nodes = list(nodes)
         self.rho = rho
@@ -201,8 +202,10 @@ class StaticTimer:
         return self.cache.get(self._key(genome))
 
     def plain_seconds(self) -> float:
-        """The unsmoothed program (no antialiasing) on the timing input."""
-        return self._timed(None, self.fun)
+        """The unsmoothed program (no antialiasing) on the timing input, as
+        `smoothjax.unsmoothed` evaluates it (with the exact substitutes every smoothed program
+        has, so that a library call they avoid does not inflate the baseline)."""
+        return self._timed(None, self._plain)
 
     def seconds(self, genome: np.ndarray) -> float:
         """The static program of `genome` on the timing input (cached; timed if not)."""
@@ -299,7 +302,7 @@ class StaticTimer:
         else:  # relative to the unsmoothed program timed alternately with it (D13)
             plain = self.plain_seconds()
             if self._plain_call is None:
-                self._plain_call = self.frame(self.fun)
+                self._plain_call = self.frame(self._plain)
             timing = time_render(self.frame(program) if warmed is None else warmed, runs=self.runs,
                                  warmup=1 if warmed is None else 0, baseline=self._plain_call,
                                  min_seconds=MIN_TIMED_SECONDS)
