@@ -46,7 +46,8 @@ def gpu_report(out: Path, scenes=None, width: int = 1920, height: int = 1080,
         scene = get_scene(name, width=width, height=height)
         gt = render(scene.fn, width, height, samples=ground_truth_samples, sigma=0.5,
                     seed=1_000_003)
-        plain = lambda: render_planar(scene.fn, width, height)  # noqa: E731
+        unsmoothed = smoothjax.unsmoothed(scene.fn)  # no AA, as the CPU benchmark's
+        plain = lambda: render_planar(unsmoothed, width, height)  # noqa: E731
         calls = [("no AA", plain)]
         for n in (8, 32):  # vectorised over the samples, as in the CPU report
             msaa = smoothjax.smooth(scene.fn, 0.5, argnums=(0, 1), policy=f"msaa{n}")

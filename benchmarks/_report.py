@@ -416,7 +416,8 @@ def write_report(path: Path, records: list[dict[str, Any]], meta: dict[str, Any]
     for r in records:
         lines += [f"### {r['scene']}", "",
                   f"![{r['scene']} time against error](plots/{r['scene']}.png) "
-                  f"![{r['scene']} images](images/{r['scene']}.png)", "",
+                  f"![{r['scene']} images]({r.get('images_folder', 'images')}/{r['scene']}.png)",
+                  "",
                   f"Shown variant: `{r['chosen']['ours']['label']}` "
                   f"({r['chosen']['ours']['note']}). "
                   f"Frontier sizes: ours {len(r['ours'])}, Dorn {len(r['dorn'])}; "

@@ -5,6 +5,7 @@
     python -m benchmarks.run --scenes bricks fire_bumps --size 480x320 --out results/
     python -m benchmarks.run --gpu-report         # 1920 x 1080 frame times (on a GPU machine)
     python -m benchmarks.run --budget paper --report-only   # the report of the records there are
+    python -m benchmarks.run --budget paper --report-only --out OUT --records-from RUN1 RUN2
 
 Per scene: the ground truth, no AA, MSAA, and the frontiers of ours and of the Dorn-only
 baseline; the time-against-error plot, the image row, EXR and PNG files, and a JSON record;
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import os
 import shlex
 import sys
 import time
@@ -65,6 +67,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--report-only", action="store_true",
                    help="run nothing: write the report of the records there are, whatever made "
                         "them (the report says which were made by other code)")
+    p.add_argument("--records-from", nargs="+", type=Path, metavar="DIR", default=None,
+                   help="with --report-only: take each scene's record from the last of these "
+                        "run folders that has one (their scenes/), instead of from --out, "
+                        "to report records of several runs together (the report says which "
+                        "were made by other code)")
     p.add_argument("--multi-output-fusion", choices=("auto", "on", "off"), default="auto",
                    help="XLA:CPU's multi-output fusion (smoothjax/_xla.py). auto: on with jax < "
                         "0.11, where it speeds up MSAA too; off with newer jax, where it slows "
@@ -123,8 +130,18 @@ def _use_host_devices(choice: str) -> None:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
 
 
+def _record_path(out: Path, folders: list[Path] | None, name: str) -> Path:
+    """Where the scene's record is: in `out`, or in the last of `folders` that has one."""
+    found = [f / "scenes" / f"{name}.json" for f in folders or ()
+             if (f / "scenes" / f"{name}.json").exists()]
+    return found[-1] if found else out / "scenes" / f"{name}.json"
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.records_from and not args.report_only:
+        parser.error("--records-from only goes with --report-only")
     if args.gpu_report:
         from ._gpu import gpu_report
 
@@ -152,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     records, reused = [], []
     current = provenance()
     for i, name in enumerate(scenes, 1):
-        path = out / "scenes" / f"{name}.json"
+        path = _record_path(out, args.records_from, name)
         log = _log(name, i, len(scenes), start)
         record = None if args.fresh else load_record(path, budget, width, height)
         if args.report_only:
@@ -173,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
             log("finished in an earlier run: reusing its record")
             reused.append(name)
         plot_scene(record, out / "plots" / f"{name}.png")
+        if path.parent.parent != out:  # a record of another run folder: its images are there
+            record["images_folder"] = os.path.relpath(path.parent.parent / "images", out)
         records.append(record)
         # Each scene compiles a few hundred programs; kept alive across 21 scenes they exhaust
         # the memory LLVM maps code into ("LLVM compilation error: Cannot allocate memory"

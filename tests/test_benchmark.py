@@ -369,3 +369,31 @@ def test_the_scenes_emitter_choice_is_recorded_and_a_resumed_run_keeps_it(smoke,
                        "seconds": 1.0})
     assert bench.choose_emitters(1, tmp_path)["chosen"] == "loop"
     assert bench.search_options == smoothjax.LOOP_EMITTERS
+
+
+def test_a_report_of_records_from_several_runs(smoke, tmp_path, capsys):
+    """--records-from: each scene's record from the last run folder that has one, the report
+    saying which were made by other code and showing that folder's images."""
+    import shutil
+
+    out, args = smoke
+    other = tmp_path / "other"
+    shutil.copytree(out / "scenes", other / "scenes")
+    path = other / "scenes" / "checkerboard.json"
+    record = json.loads(path.read_text())
+    record["made"]["code"] = "1" * 16
+    path.write_text(json.dumps(record))
+    combined = tmp_path / "combined"
+    flags = ["--budget", "smoke", "--scenes", "checkerboard", "--size", "48x32",
+             "--out", str(combined), "--report-only"]
+    assert bench.main(flags + ["--records-from", str(out), str(other)]) == 0
+    report = (combined / "report.md").read_text()
+    assert "made by code `1111111111111111`" in report and "**not this checkout's code**" in report
+    assert "](../other/images/checkerboard.png)" in report
+    assert not (combined / "scenes").exists()  # nothing copied, nothing remade
+    assert bench.main(flags + ["--records-from", str(other), str(out)]) == 0
+    assert "All 1 records are of one run" in (combined / "report.md").read_text()
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        bench.main(args + ["--records-from", str(out)])  # only with --report-only
+    assert "--records-from only goes with --report-only" in capsys.readouterr().err
