@@ -319,7 +319,7 @@ def unsmoothed(fun: Callable) -> Callable:
     This is the baseline to time smoothed programs against. Written plainly, `x % 1.0` can
     compile to a scalar `fmodf` call per element (with multi-output fusion, XLA makes the
     divisor a parameter of the fusion), which no smoothed program pays: on sin_quadratic_bumps
-    the plain frame took 4.7x the time of this one (`python -m benchmarks.probe_remainder
+    the plain frame took 3.98x the time of this one (`python -m benchmarks.probe_remainder
     sin_quadratic_bumps plain`).
 
     **Arguments:** `fun`: any JAX function (pytrees in and out).
