@@ -4,15 +4,17 @@ and a wrong scene name is a usage error before any work starts (not a traceback 
 import importlib
 from pathlib import Path
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import benchmarks
+import smoothjax
 
 PROBES = sorted(p.stem for p in Path(benchmarks.__file__).parent.glob("probe_*.py"))
 SCENE_PROBES = ["probe_affine_fusion", "probe_block_stride", "probe_compile", "probe_emitters",
                 "probe_compile_threads", "probe_dce", "probe_frontier_timing", "probe_msaa_cost",
-                "probe_draws", "probe_remainder",
+                "probe_draws", "probe_node_errors", "probe_remainder",
                 "probe_population", "probe_search_time", "probe_timing_noise",
                 "probe_timing_repeat", "probe_variant_timing", "probe_validation_retime"]
 
@@ -60,6 +62,35 @@ def test_the_fixed_pattern_averages_the_shader_over_the_same_offsets_everywhere(
         np.testing.assert_allclose(out, (x + dx, y + dy, x + y + dx + dy + 1), rtol=1e-6)
     else:
         np.testing.assert_allclose(out, (x + dx) * 10 + (y + dy), rtol=1e-6)
+
+
+def _bumped(x):
+    return jnp.sin(x) * x
+
+
+def _shaded(x):
+    return jnp.maximum(_bumped(x), 0.0) + jnp.floor(x)
+
+
+@pytest.mark.parametrize("family", ["box", "none"])
+def test_node_groups_are_each_node_or_each_function_with_a_rule(family):
+    """The node-error probe's groups: only nodes with a rule of the family switched to (box has
+    none for mul and add), one per node or the nodes of each source function together."""
+    from benchmarks.probe_node_errors import node_groups
+
+    nodes = smoothjax.nodes(_shaded, jnp.ones(3), sigma=0.5)
+    with_rule = [n.index for n in nodes if family in n.families]
+    assert len(with_rule) == (3 if family == "box" else 5)
+    by_node = node_groups(nodes, "node", family)
+    assert sorted(i for members in by_node.values() for i in members) == with_rule
+    assert all(len(members) == 1 for members in by_node.values())
+    by_function = node_groups(nodes, "function", family)
+    (bumped,) = [k for k in by_function if k.endswith("(_bumped)")]
+    (shaded,) = [k for k in by_function if k.endswith("(_shaded)")]
+    assert bumped.startswith("tests/test_probes.py ") and ":" not in bumped
+    primitives = {k: sorted(nodes[i].primitive for i in v) for k, v in by_function.items()}
+    assert primitives[bumped] == (["sin"] if family == "box" else ["mul", "sin"])
+    assert primitives[shaded] == (["floor", "max"] if family == "box" else ["add", "floor", "max"])
 
 
 def test_noise_ceiling_falls_with_the_noise():
