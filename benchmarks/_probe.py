@@ -20,6 +20,18 @@ def add_scene(parser: argparse.ArgumentParser) -> None:
                         help="a scene name, e.g. bricks_ripples (one of the 21 benchmark scenes)")
 
 
+def fuse_as_benchmark() -> None:
+    """Turn on XLA:CPU's multi-output fusion where the benchmark turns it on (`benchmarks.run
+    --fusion auto`), so that a probe times the programs the benchmark times. Call it before
+    JAX starts its backend."""
+    from .run import _wants_multi_output_fusion
+
+    if _wants_multi_output_fusion("auto"):
+        from smoothjax import enable_multi_output_fusion
+
+        enable_multi_output_fusion()
+
+
 def benchmark_frame(name: str):
     """`(scene, truth, plain)` at the benchmark's 480 x 320: the scene, its cached ground truth
     and a zero-argument no-AA render (the baseline every probe times against, as the

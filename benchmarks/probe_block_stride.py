@@ -8,7 +8,6 @@ time relative to no AA measured on each frame. The search of a slow scene times 
 the strided frame (`search_frame_ms` in `benchmarks/_budget.py`).
 """
 from . import _probe
-from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
@@ -18,10 +17,7 @@ def main(argv=None):
     parser.add_argument("presets", nargs="+", metavar="PRESET", help="uniform policy presets")
     args = parser.parse_args(argv)
     name, stride, presets = args.scene, args.stride, args.presets
-    if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import jax
 
     import smoothjax

@@ -12,7 +12,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 from . import _probe
-from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
@@ -23,10 +22,7 @@ def main(argv=None):
     parser.add_argument("count", type=int, metavar="COUNT", help="programs per batch")
     args = parser.parse_args(argv)
     name, stride, count = args.scene, args.stride, args.count
-    if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import jax
     import jax.numpy as jnp
     import numpy as np

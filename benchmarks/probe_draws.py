@@ -15,7 +15,6 @@ hash of the global pixel index, `smoothjax/render/_jitter.py`) is also drawn in 
 """
 
 from . import _probe
-from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
@@ -27,10 +26,7 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3,
                         help="timings of each program, alternating the two (default 3)")
     args = parser.parse_args(argv)
-    if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import jax
 
     import smoothjax

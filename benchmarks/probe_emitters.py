@@ -13,7 +13,6 @@ seconds, with the fusion emitters (XLA's default) and with the loop emitters
 import time
 
 from . import _probe
-from .run import _wants_multi_output_fusion
 
 DEFAULT_PROGRAMS = ("gaussian", "gaussian-affine", "dorn", "msaa8", "supersampling8")
 
@@ -45,10 +44,7 @@ def main(argv=None):
     parser.add_argument("--stride", type=int, default=1, metavar="K",
                         help="time every K-th block of rows (default 1: the whole frame)")
     args = parser.parse_args(argv)
-    if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import jax
     import numpy as np
 

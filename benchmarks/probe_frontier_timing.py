@@ -19,7 +19,7 @@ training error and how many of its nodes each family has.
 from pathlib import Path
 
 from . import _probe
-from .run import _use_host_devices, _wants_multi_output_fusion
+from .run import _use_host_devices
 
 
 def main(argv=None):
@@ -34,10 +34,7 @@ def main(argv=None):
                         help="the smoothjax folder of the code that made the run's timings")
     args = parser.parse_args(argv)
     _use_host_devices("auto")  # as the run replayed: the timing cache is keyed by the programs
-    if _wants_multi_output_fusion("auto"):
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import numpy as np
 
     from smoothjax.render import training_set

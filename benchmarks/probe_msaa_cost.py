@@ -29,7 +29,6 @@ record's own ours / MSAA. The two come from two processes, each relative to its 
 """
 
 from . import _probe
-from .run import _wants_multi_output_fusion
 
 
 def fixed_pattern(fn, count: int, sigma: float, seed: int = 0):
@@ -56,10 +55,7 @@ def main(argv=None):
     parser.add_argument("counts", nargs="+", type=int, metavar="N", help="samples per pixel")
     parser.add_argument("--record", metavar="JSON", help="a benchmark scene record of SCENE")
     args = parser.parse_args(argv)
-    if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import jax
 
     import smoothjax

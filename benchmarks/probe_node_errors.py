@@ -17,7 +17,6 @@ from collections import defaultdict
 from typing import Any, Sequence
 
 from . import _probe
-from .run import _wants_multi_output_fusion
 
 
 def node_groups(nodes: Sequence[Any], by: str, family: str) -> dict[str, list[int]]:
@@ -50,10 +49,7 @@ def main(argv=None):
     parser.add_argument("--top", type=int, default=15, metavar="N",
                         help="print the N lowest and the 3 highest errors (default 15)")
     args = parser.parse_args(argv)
-    if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import jax
     import jax.numpy as jnp
 

@@ -14,7 +14,6 @@ import statistics
 import time
 
 from . import _probe
-from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
@@ -23,10 +22,7 @@ def main(argv=None):
     parser.add_argument("--points", type=int, default=5000)
     parser.add_argument("--out", help="save the errors (.npy) here")
     args = parser.parse_args(argv)
-    if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import jax
     import jax.numpy as jnp
     import numpy as np

@@ -15,7 +15,6 @@ with the substitute).
 """
 
 from . import _probe
-from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
@@ -25,10 +24,7 @@ def main(argv=None):
                         help="a smoothing preset (gaussian, dorn, msaa8, ...), rN (renderer) "
                              "or plain (the shader as written)")
     args = parser.parse_args(argv)
-    if _wants_multi_output_fusion("auto"):  # as the benchmark, before JAX starts its backend
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import jax
 
     import smoothjax

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import _probe
 from ._provenance import CpuSteal
-from .run import _use_host_devices, _wants_multi_output_fusion
+from .run import _use_host_devices
 
 
 def main(argv=None):
@@ -38,10 +38,7 @@ def main(argv=None):
     name, out, prepare_only = args.scene, args.out, args.prepare_only
     steal = CpuSteal()
     _use_host_devices("auto")  # as the benchmark: one XLA device per core
-    if _wants_multi_output_fusion("auto"):
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import jax
 
     from smoothjax.render import default_block_rows, render_ground_truth, training_set

@@ -14,7 +14,6 @@ from pathlib import Path
 
 from . import _probe
 from ._budget import BUDGETS
-from .run import _wants_multi_output_fusion
 
 
 def main(argv=None):
@@ -26,10 +25,7 @@ def main(argv=None):
                             help=f"the commit that made run {k}'s timings")
     parser.add_argument("--budget", default="paper", choices=sorted(BUDGETS))
     args = parser.parse_args(argv)
-    if _wants_multi_output_fusion("auto"):  # the cache key holds the XLA flags of the runs
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # the cache key holds the XLA flags of the runs
     import numpy as np
 
     from smoothjax.search import spearman

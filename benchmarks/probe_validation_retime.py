@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 from . import _probe
-from .run import _use_host_devices, _wants_multi_output_fusion
+from .run import _use_host_devices
 
 
 def main(argv=None):
@@ -24,10 +24,7 @@ def main(argv=None):
     parser.add_argument("out", type=Path, metavar="OUT", help="the benchmark run's out folder")
     args = parser.parse_args(argv)
     _use_host_devices("auto")  # as the benchmark: one XLA device per core
-    if _wants_multi_output_fusion("auto"):
-        from smoothjax import enable_multi_output_fusion
-
-        enable_multi_output_fusion()
+    _probe.fuse_as_benchmark()  # as the benchmark, before JAX starts its backend
     import json
 
     import jax.numpy as jnp
