@@ -4,13 +4,14 @@
     python -m benchmarks.probe_node_errors sin_quadratic_bumps gaussian --to box --by function
 
 Prints the full-image L2 errors (against the scene's cached ground truth, at the benchmark's
-480 x 320) of no AA and of the uniform program of FAMILY, then, for each group of nodes (each
+480 x 320) of no AA and of the uniform program of FAMILY (with its largest value: the error
+clips the image to [0, 1], so a blown-up pixel counts as white), then, for each group of nodes (each
 node, or with `--by function` the nodes of each source function, such as `_lighting.py
 (specular)`), the error with that group switched to family `--to` (default `none`: the node
 runs on its inputs' means and passes no variance on), lowest first. A group whose switch takes
 the error well below the uniform program's is where FAMILY's approximation goes wrong on this
 scene; one that raises it is where FAMILY earns its keep. Nodes without a `--to` rule keep
-FAMILY. Errors only: nothing is timed (about a second per group to compile and render).
+FAMILY. Errors only: nothing is timed (one to three seconds per group to compile and render).
 """
 
 from collections import defaultdict
@@ -61,15 +62,21 @@ def main(argv=None):
     nodes = smoothjax.nodes(scene.fn, probe, probe, probe, sigma=(SIGMA_PX, SIGMA_PX),
                             argnums=(0, 1))
 
-    def error(genes: dict[int, tuple]) -> float:
+    def frame(genes: dict[int, tuple]):
         policy = smoothjax.Policy.from_genes(nodes, genes, default=args.family)
         smoothed = smoothjax.smooth(scene.fn, SIGMA_PX, argnums=(0, 1), policy=policy,
                                     key=jax.random.PRNGKey(0))
-        return _probe.error_of(_probe.frame_of(smoothed), truth)
+        return _probe.frame_of(smoothed)
 
-    uniform = error({})
+    def error(genes: dict[int, tuple]) -> float:
+        return _probe.error_of(frame(genes), truth)
+
+    call = frame({})
+    uniform = _probe.error_of(call, truth)
+    largest = max(float(jnp.max(jnp.abs(plane))) for plane in call())
     print(f"{args.scene} ({len(nodes)} nodes): no AA L2 {_probe.error_of(plain, truth):.4f}; "
-          f"uniform {args.family} L2 {uniform:.4f}")
+          f"uniform {args.family} L2 {uniform:.4f}, its largest |value| {largest:.3g} "
+          "(the L2 clips to [0, 1])")
     groups = node_groups(nodes, args.by, args.to)
     rows = sorted((error({i: (args.to,) for i in members}), label)
                   for label, members in groups.items())
