@@ -71,9 +71,9 @@ def main(argv=None):
     def error(genes: dict[int, tuple]) -> float:
         return _probe.error_of(frame(genes), truth)
 
-    call = frame({})
-    uniform = _probe.error_of(call, truth)
-    largest = max(float(jnp.max(jnp.abs(plane))) for plane in call())
+    planes = frame({})()  # rendered once for both figures
+    uniform = _probe.error_of(lambda: planes, truth)
+    largest = max(float(jnp.max(jnp.abs(plane))) for plane in planes)
     print(f"{args.scene} ({len(nodes)} nodes): no AA L2 {_probe.error_of(plain, truth):.4f}; "
           f"uniform {args.family} L2 {uniform:.4f}, its largest |value| {largest:.3g} "
           "(the L2 clips to [0, 1])")

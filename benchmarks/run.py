@@ -132,9 +132,10 @@ def _use_host_devices(choice: str) -> None:
 
 def _record_path(out: Path, folders: list[Path] | None, name: str) -> Path:
     """Where the scene's record is: in `out`, or in the last of `folders` that has one."""
-    found = [f / "scenes" / f"{name}.json" for f in folders or ()
-             if (f / "scenes" / f"{name}.json").exists()]
-    return found[-1] if found else out / "scenes" / f"{name}.json"
+    for folder in reversed(folders or []):
+        if (folder / "scenes" / f"{name}.json").exists():
+            return folder / "scenes" / f"{name}.json"
+    return out / "scenes" / f"{name}.json"
 
 
 def main(argv: list[str] | None = None) -> int:
